@@ -1,0 +1,11 @@
+"""swingup: trajectory optimisation and MPC for underactuated robots, in JAX."""
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+from swingup.errors import ConfigError  # noqa: E402
+from swingup.systems import CartDoublePendulum, Discretization  # noqa: E402
+
+__all__ = ["CartDoublePendulum", "ConfigError", "Discretization"]
+__version__ = "0.1.0"

@@ -1,0 +1,86 @@
+"""Named, weighted cost terms for tracking an upright target.
+
+Error ``e = x - x_target`` with the angle entries wrapped to [-pi, pi).  Terms:
+
+- ``state``:     e^T diag(Q) e                     (the paper's quadratic tracking term)
+- ``control``:   R u^2  (sum over inputs)          (effort)
+- ``angle_cos``: sum_i w_i (1 - cos(th_i - th_i*))  (a smooth, 2-pi periodic angle
+                  feature: unlike the wrapped square it has no kink at the hanging
+                  state, which helps sampling and Newton methods swing up)
+- ``cart_wall``: w max(0, |p - p*| - p_limit)^2  (penalty beyond a soft track limit,
+                  zero inside it)
+
+Running cost ``stage(x, u) = state + control + angle_cos + cart_wall``; terminal cost
+``terminal(x) = terminal_scale * (state + angle_cos + cart_wall)``.  Every weight is traced
+data, so a weight sweep never recompiles.  ``terms(x, u)`` returns each named term, for
+logging and plots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+
+
+def wrap_angle(a: jax.Array) -> jax.Array:
+    """Wrap angles to [-pi, pi)."""
+    return (a + jnp.pi) % (2.0 * jnp.pi) - jnp.pi
+
+
+def state_error(x: jax.Array, target: jax.Array, angle_indices: tuple[int, ...]) -> jax.Array:
+    """x - target with the angle entries wrapped to [-pi, pi)."""
+    e = x - target
+    if angle_indices:
+        idx = jnp.array(angle_indices)
+        e = e.at[idx].set(wrap_angle(e[idx]))
+    return e
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class TrackingCost:
+    """Quadratic tracking cost with wrapped angle errors plus optional shaping terms.
+
+    Shapes: ``Q`` (n,), ``R`` (m,), ``target`` (n,), ``angle_cos`` (len(angle_indices),).
+    """
+
+    Q: jax.Array
+    R: jax.Array
+    terminal_scale: float = 10.0
+    target: jax.Array | None = None
+    angle_cos: jax.Array | None = None
+    cart_wall: float = 0.0
+    cart_limit: float = 1.0
+    angle_indices: tuple[int, ...] = field(default=(2, 4), metadata=dict(static=True))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "Q", jnp.asarray(self.Q, dtype=float))
+        object.__setattr__(self, "R", jnp.atleast_1d(jnp.asarray(self.R, dtype=float)))
+        if self.target is None:
+            object.__setattr__(self, "target", jnp.zeros(self.Q.shape[-1]))
+        if self.angle_cos is None:
+            object.__setattr__(self, "angle_cos", jnp.zeros(len(self.angle_indices)))
+
+    def terms(self, x: jax.Array, u: jax.Array | None) -> dict[str, jax.Array]:
+        """Each named term of the running cost (``u=None``: terminal, no control term)."""
+        e = state_error(x, self.target, self.angle_indices)
+        idx = jnp.array(self.angle_indices, dtype=int)
+        overshoot = jnp.abs(x[0] - self.target[0]) - self.cart_limit
+        terms = {
+            "state": jnp.sum(self.Q * e**2),
+            "angle_cos": jnp.sum(self.angle_cos * (1.0 - jnp.cos(e[idx]))),
+            "cart_wall": self.cart_wall * jax.nn.relu(overshoot) ** 2,
+        }
+        if u is not None:
+            terms["control"] = jnp.sum(self.R * jnp.reshape(u, (-1,)) ** 2)
+        return terms
+
+    def stage(self, x: jax.Array, u: jax.Array) -> jax.Array:
+        """Running cost l(x, u)."""
+        return sum(self.terms(x, u).values())
+
+    def terminal(self, x: jax.Array) -> jax.Array:
+        """Terminal cost l_N(x) = terminal_scale * (all terms but the control term)."""
+        return self.terminal_scale * sum(self.terms(x, None).values())

@@ -1,0 +1,61 @@
+"""A finite-horizon optimal control problem: discrete dynamics + cost + horizon + bounds.
+
+    minimise  J(x0, u_0..u_{H-1}) = sum_{k<H} l(x_k, u_k) + l_N(x_H)
+    s.t.      x_{k+1} = F(x_k, u_k),   |u_k| <= u_max  (elementwise).
+
+Dynamics and cost parameters and ``u_max`` are traced data; only ``horizon`` is static.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Problem:
+    """``dynamics`` has ``step(x, u)``, ``state_dim``, ``control_dim``; ``cost`` has
+    ``stage(x, u)`` and ``terminal(x)``; ``u_max`` (m,) with ``inf`` for no limit."""
+
+    dynamics: Any
+    cost: Any
+    horizon: int = field(metadata=dict(static=True))
+    u_max: jax.Array | None = None
+
+    def __post_init__(self) -> None:
+        if self.u_max is None:
+            object.__setattr__(self, "u_max", jnp.full(self.control_dim, jnp.inf))
+        else:
+            u_max = jnp.asarray(self.u_max, dtype=float)
+            object.__setattr__(self, "u_max", jnp.broadcast_to(u_max, (self.control_dim,)))
+
+    @property
+    def state_dim(self) -> int:
+        return self.dynamics.state_dim
+
+    @property
+    def control_dim(self) -> int:
+        return self.dynamics.control_dim
+
+    def clip(self, us: jax.Array) -> jax.Array:
+        """Project controls onto the box |u| <= u_max."""
+        return jnp.clip(us, -self.u_max, self.u_max)
+
+    def rollout(self, x0: jax.Array, us: jax.Array) -> jax.Array:
+        """States ``xs`` (H+1, n) from ``x0`` (n,) under controls ``us`` (H, m)."""
+
+        def step(x, u):
+            x_next = self.dynamics.step(x, u)
+            return x_next, x_next
+
+        _, xs = jax.lax.scan(step, x0, us)
+        return jnp.concatenate([x0[None], xs])
+
+    def total_cost(self, xs: jax.Array, us: jax.Array) -> jax.Array:
+        """J = sum_k l(x_k, u_k) + l_N(x_H) for ``xs`` (H+1, n), ``us`` (H, m)."""
+        running = jax.vmap(self.cost.stage)(xs[:-1], us)
+        return jnp.sum(running) + self.cost.terminal(xs[-1])

@@ -1,0 +1,1 @@
+"""Trajectory optimisers: DDP/iLQR (``ddp``), MPPI (``mppi``), finite-horizon LQR (``lqr``)."""

@@ -1,0 +1,398 @@
+"""Differential dynamic programming (DDP) and iLQR, with box control limits.
+
+Notation (paper section II.C): nominal trajectory ``xs`` (H+1, n), ``us`` (H, m); local
+expansion of the action-value function around knot k, with z = (x, u) and V' the value at
+k+1 (paper eq. 10):
+
+    Q_x  = l_x  + F_x^T V'_x                 Q_u  = l_u  + F_u^T V'_x
+    Q_xx = l_xx + F_x^T V'_xx F_x + V'_x . F_xx
+    Q_uu = l_uu + F_u^T V'_xx F_u + V'_x . F_uu
+    Q_ux = l_ux + F_u^T V'_xx F_x + V'_x . F_ux
+
+The tensor terms ``V'_x . F_zz`` make this full second-order DDP; ``second_order=False``
+drops them (Gauss-Newton, i.e. iLQR, what the paper authors' code ran).  The tensor terms
+are never formed: ``V'_x . F_zz`` is the Hessian of the scalar ``z -> V'_x . F(z)``.
+
+Regularisation (paper eq. 12; schedule of Tassa, Erez & Todorov 2012): mu1 is added to
+V'_xx inside Q_uu and Q_ux, mu2 to Q_uu.  Both grow by the factor Delta when Q_uu is not
+positive definite or the line search fails, and shrink after an accepted step.
+
+Gains (paper eq. 9) with limits |u| <= u_max (Tassa, Mansard & Todorov 2014):
+``k = argmin_{lo <= k <= hi} 1/2 k^T Q_uu k + Q_u^T k`` by projected Newton, with
+lo = -u_max - u, hi = u_max - u; ``K = -Q_uu,ff^-1 Q_ux,f`` on the free inputs and zero
+on the clamped ones.  Value update (paper eq. 13):
+
+    V_x  = Q_x  + K^T Q_uu k + K^T Q_u + Q_ux^T k
+    V_xx = Q_xx + K^T Q_uu K + K^T Q_ux + Q_ux^T K
+
+Forward pass: u = clip(u_bar + alpha k + K (x - x_bar)); alpha backtracks by
+``line_search_factor`` until the actual decrease is at least ``accept_ratio`` times the
+expected one, dV(alpha) = alpha sum k^T Q_u + alpha^2/2 sum k^T Q_uu k.
+
+Everything runs inside one ``lax.while_loop`` (iterations) with ``lax.scan`` over the
+horizon, so a solve is a single compiled call; the result has a fixed shape.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from swingup.problem import Problem
+from swingup.solvers.box_qp import box_qp
+
+
+class Status(IntEnum):
+    """Why a solve stopped."""
+
+    RUNNING = 0
+    CONVERGED = 1
+    MAX_ITERATIONS = 2
+    LINE_SEARCH_FAILED = 3
+    BACKWARD_PASS_FAILED = 4
+    DIVERGED = 5
+
+    @property
+    def message(self) -> str:
+        return _STATUS_MESSAGES[self]
+
+
+_STATUS_MESSAGES = {
+    Status.RUNNING: "still running",
+    Status.CONVERGED: "converged: cost change below tolerance",
+    Status.MAX_ITERATIONS: "stopped at the iteration cap; raise max_iterations for a finer optimum",
+    Status.LINE_SEARCH_FAILED: "line search found no decrease even at the largest regularisation",
+    Status.BACKWARD_PASS_FAILED: "Q_uu stayed indefinite up to mu_max; check the cost's R > 0",
+    Status.DIVERGED: "the initial rollout is not finite; start from smaller controls",
+}
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class DDPSettings:
+    """Solver settings; the static ones (shapes, flags) are marked, the rest are data."""
+
+    max_iterations: int = field(default=50, metadata=dict(static=True))
+    second_order: bool = field(default=True, metadata=dict(static=True))
+    line_search_steps: int = field(default=10, metadata=dict(static=True))
+    tolerance: float = 1e-6
+    line_search_factor: float = 0.5
+    accept_ratio: float = 1e-4
+    mu_min: float = 1e-6
+    mu_max: float = 1e10
+    mu_factor: float = 2.0
+
+
+class Regularization(NamedTuple):
+    """mu1 (on V_xx), mu2 (on Q_uu) and the schedule's running factor Delta."""
+
+    mu1: jax.Array
+    mu2: jax.Array
+    delta: jax.Array
+
+    @staticmethod
+    def init(mu1: float = 0.0, mu2: float = 0.0) -> Regularization:
+        return Regularization(jnp.asarray(mu1, float), jnp.asarray(mu2, float), jnp.asarray(1.0))
+
+    def increase(self, s: DDPSettings) -> Regularization:
+        delta = jnp.maximum(s.mu_factor, self.delta * s.mu_factor)
+        return Regularization(
+            jnp.maximum(s.mu_min, self.mu1 * delta), jnp.maximum(s.mu_min, self.mu2 * delta), delta
+        )
+
+    def decrease(self, s: DDPSettings) -> Regularization:
+        delta = jnp.minimum(1.0 / s.mu_factor, self.delta / s.mu_factor)
+
+        def shrink(mu):
+            return jnp.where(mu * delta > s.mu_min, mu * delta, 0.0)
+
+        return Regularization(shrink(self.mu1), shrink(self.mu2), delta)
+
+    def exhausted(self, s: DDPSettings) -> jax.Array:
+        return jnp.maximum(self.mu1, self.mu2) > s.mu_max
+
+
+class History(NamedTuple):
+    """Per-iteration log, shape (max_iterations,) each; NaN where no iteration ran."""
+
+    cost: jax.Array
+    step_size: jax.Array
+    mu1: jax.Array
+    mu2: jax.Array
+    expected_decrease: jax.Array
+    actual_decrease: jax.Array
+
+    @staticmethod
+    def empty(n: int) -> History:
+        return History(*(jnp.full(n, jnp.nan) for _ in History._fields))
+
+
+class Solution(NamedTuple):
+    """Fixed-shape result of a DDP/iLQR solve."""
+
+    xs: jax.Array  # (H+1, n) states of the returned plan
+    us: jax.Array  # (H, m) controls of the returned plan
+    k: jax.Array  # (H, m) feedforward terms of the last backward pass
+    K: jax.Array  # (H, m, n) feedback gains: u = us + K (x - xs)
+    cost: jax.Array  # () cost of the returned plan
+    iterations: jax.Array  # () iterations run
+    status: jax.Array  # () a Status value
+    regularization: Regularization  # at the end: warm-starts the next MPC solve
+    history: History
+
+
+class _Derivatives(NamedTuple):
+    f_x: jax.Array  # (H, n, n)
+    f_u: jax.Array  # (H, n, m)
+    l_x: jax.Array  # (H, n)
+    l_u: jax.Array  # (H, m)
+    l_xx: jax.Array  # (H, n, n)
+    l_uu: jax.Array  # (H, m, m)
+    l_ux: jax.Array  # (H, m, n)
+    lN_x: jax.Array  # (n,)
+    lN_xx: jax.Array  # (n, n)
+
+
+def _split(z: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
+    return z[:n], z[n:]
+
+
+def linearize(problem: Problem, xs: jax.Array, us: jax.Array) -> _Derivatives:
+    """First derivatives of F and second-order expansions of the cost along (xs, us)."""
+    n = problem.state_dim
+
+    def step_z(z):
+        return problem.dynamics.step(*_split(z, n))
+
+    def stage_z(z):
+        return problem.cost.stage(*_split(z, n))
+
+    zs = jnp.concatenate([xs[:-1], us], axis=1)
+    f_z = jax.vmap(jax.jacfwd(step_z))(zs)
+    l_z = jax.vmap(jax.grad(stage_z))(zs)
+    l_zz = jax.vmap(jax.hessian(stage_z))(zs)
+    return _Derivatives(
+        f_x=f_z[:, :, :n],
+        f_u=f_z[:, :, n:],
+        l_x=l_z[:, :n],
+        l_u=l_z[:, n:],
+        l_xx=l_zz[:, :n, :n],
+        l_uu=l_zz[:, n:, n:],
+        l_ux=l_zz[:, n:, :n],
+        lN_x=jax.grad(problem.cost.terminal)(xs[-1]),
+        lN_xx=jax.hessian(problem.cost.terminal)(xs[-1]),
+    )
+
+
+class _Backward(NamedTuple):
+    k: jax.Array
+    K: jax.Array
+    dV1: jax.Array  # sum k^T Q_u
+    dV2: jax.Array  # sum 1/2 k^T Q_uu k
+    ok: jax.Array  # Q_uu positive definite at every knot, all finite
+
+
+def backward_pass(
+    problem: Problem,
+    xs: jax.Array,
+    us: jax.Array,
+    d: _Derivatives,
+    reg: Regularization,
+    second_order: bool,
+) -> _Backward:
+    """Riccati-like sweep from k = H-1 down to 0 (paper eqs. 9, 10, 12, 13)."""
+    n, m = problem.state_dim, problem.control_dim
+    eye_n, eye_m = jnp.eye(n), jnp.eye(m)
+
+    def tensor_term(x, u, V_x):
+        """V'_x . F_zz as the Hessian of the scalar z -> V'_x . F(z), shape (n+m, n+m)."""
+        return jax.hessian(lambda z: V_x @ problem.dynamics.step(*_split(z, n)))(
+            jnp.concatenate([x, u])
+        )
+
+    def knot(carry, inputs):
+        V_x, V_xx, dV1, dV2, ok = carry
+        x, u, f_x, f_u, l_x, l_u, l_xx, l_uu, l_ux = inputs
+        V_xx_reg = V_xx + reg.mu1 * eye_n
+        Q_x = l_x + f_x.T @ V_x
+        Q_u = l_u + f_u.T @ V_x
+        Q_xx = l_xx + f_x.T @ V_xx @ f_x
+        Q_uu = l_uu + f_u.T @ V_xx @ f_u
+        Q_ux = l_ux + f_u.T @ V_xx @ f_x
+        Q_uu_reg = l_uu + f_u.T @ V_xx_reg @ f_u + reg.mu2 * eye_m
+        Q_ux_reg = l_ux + f_u.T @ V_xx_reg @ f_x
+        if second_order:
+            T = tensor_term(x, u, V_x)
+            Q_xx = Q_xx + T[:n, :n]
+            Q_uu = Q_uu + T[n:, n:]
+            Q_ux = Q_ux + T[n:, :n]
+            Q_uu_reg = Q_uu_reg + T[n:, n:]
+            Q_ux_reg = Q_ux_reg + T[n:, :n]
+        Q_uu_reg = 0.5 * (Q_uu_reg + Q_uu_reg.T)
+        k, free, pd = box_qp(Q_uu_reg, Q_u, -problem.u_max - u, problem.u_max - u)
+        H_free = jnp.where(free[:, None] & free[None, :], Q_uu_reg, eye_m)
+        K = -jnp.linalg.solve(H_free, jnp.where(free[:, None], Q_ux_reg, 0.0))
+        V_x = Q_x + K.T @ Q_uu @ k + K.T @ Q_u + Q_ux.T @ k
+        V_xx = Q_xx + K.T @ Q_uu @ K + K.T @ Q_ux + Q_ux.T @ K
+        V_xx = 0.5 * (V_xx + V_xx.T)
+        finite = jnp.all(jnp.isfinite(V_xx)) & jnp.all(jnp.isfinite(k)) & jnp.all(jnp.isfinite(K))
+        carry = (V_x, V_xx, dV1 + k @ Q_u, dV2 + 0.5 * k @ Q_uu @ k, ok & pd & finite)
+        return carry, (k, K)
+
+    init = (d.lN_x, d.lN_xx, jnp.zeros(()), jnp.zeros(()), jnp.array(True))
+    inputs = (xs[:-1], us, d.f_x, d.f_u, d.l_x, d.l_u, d.l_xx, d.l_uu, d.l_ux)
+    (_, _, dV1, dV2, ok), (k, K) = jax.lax.scan(knot, init, inputs, reverse=True)
+    return _Backward(k, K, dV1, dV2, ok)
+
+
+def _forward(problem: Problem, x0, xs, us, k, K, alpha):
+    """Closed-loop rollout u = clip(u_bar + alpha k + K (x - x_bar)); returns (xs, us, J)."""
+
+    def step(x, inputs):
+        x_bar, u_bar, k_t, K_t = inputs
+        u = problem.clip(u_bar + alpha * k_t + K_t @ (x - x_bar))
+        return problem.dynamics.step(x, u), (x, u)
+
+    x_last, (xs_new, us_new) = jax.lax.scan(step, x0, (xs[:-1], us, k, K))
+    xs_new = jnp.concatenate([xs_new, x_last[None]])
+    return xs_new, us_new, problem.total_cost(xs_new, us_new)
+
+
+class _Loop(NamedTuple):
+    xs: jax.Array
+    us: jax.Array
+    k: jax.Array
+    K: jax.Array
+    cost: jax.Array
+    reg: Regularization
+    iteration: jax.Array
+    status: jax.Array
+    history: History
+
+
+def solve(
+    problem: Problem,
+    x0: jax.Array,
+    us_init: jax.Array,
+    settings: DDPSettings = DDPSettings(),
+    regularization: Regularization | None = None,
+) -> Solution:
+    """Run DDP (``settings.second_order``) or iLQR from the initial guess ``us_init`` (H, m).
+
+    Jit-compatible and ``vmap``-able; ``regularization`` carries mu1/mu2 between MPC
+    solves (default: start at zero).
+    """
+    s = settings
+    H, n, m = problem.horizon, problem.state_dim, problem.control_dim
+    reg0 = Regularization.init() if regularization is None else regularization
+    us0 = problem.clip(jnp.asarray(us_init, dtype=float).reshape(H, m))
+    xs0 = problem.rollout(x0, us0)
+    cost0 = problem.total_cost(xs0, us0)
+    finite0 = jnp.isfinite(cost0)
+    alphas = s.line_search_factor ** jnp.arange(s.line_search_steps)
+
+    def iterate(c: _Loop) -> _Loop:
+        d = linearize(problem, c.xs, c.us)
+
+        # Backward pass, raising the regularisation until Q_uu is positive definite.
+        def bp_cond(carry):
+            reg, bp = carry
+            return ~bp.ok & ~reg.exhausted(s)
+
+        def bp_body(carry):
+            reg, _ = carry
+            reg = reg.increase(s)
+            return reg, backward_pass(problem, c.xs, c.us, d, reg, s.second_order)
+
+        first = backward_pass(problem, c.xs, c.us, d, c.reg, s.second_order)
+        reg, bp = jax.lax.while_loop(bp_cond, bp_body, (c.reg, first))
+
+        # Forward pass with backtracking on alpha.
+        def ls_cond(carry):
+            i, accepted, *_ = carry
+            return (i < s.line_search_steps) & ~accepted & bp.ok
+
+        def ls_body(carry):
+            i, _, _, _, _, _ = carry
+            alpha = alphas[i]
+            xs_new, us_new, cost_new = _forward(problem, x0, c.xs, c.us, bp.k, bp.K, alpha)
+            expected = -(alpha * bp.dV1 + alpha**2 * bp.dV2)
+            actual = c.cost - cost_new
+            ratio_ok = jnp.where(expected > 0, actual >= s.accept_ratio * expected, actual > 0)
+            accepted = jnp.isfinite(cost_new) & ratio_ok
+            return i + 1, accepted, alpha, xs_new, us_new, (cost_new, expected)
+
+        no_try = (jnp.array(0), jnp.array(False), jnp.nan, c.xs, c.us, (c.cost, jnp.nan))
+        _, accepted, alpha, xs_new, us_new, (cost_new, expected) = jax.lax.while_loop(
+            ls_cond, ls_body, no_try
+        )
+        accepted = accepted & bp.ok
+        improvement = c.cost - cost_new
+        converged = accepted & (improvement <= s.tolerance * jnp.maximum(1.0, jnp.abs(c.cost)))
+        new_reg = jax.tree.map(
+            lambda a, b: jnp.where(accepted, a, b), reg.decrease(s), reg.increase(s)
+        )
+        failed = ~accepted & new_reg.exhausted(s)
+        status = jnp.select(
+            [converged, failed & ~bp.ok, failed, c.iteration + 1 >= s.max_iterations],
+            [
+                Status.CONVERGED,
+                Status.BACKWARD_PASS_FAILED,
+                Status.LINE_SEARCH_FAILED,
+                Status.MAX_ITERATIONS,
+            ],
+            Status.RUNNING,
+        )
+        i = c.iteration
+        h = c.history
+        history = History(
+            cost=h.cost.at[i].set(jnp.where(accepted, cost_new, c.cost)),
+            step_size=h.step_size.at[i].set(jnp.where(accepted, alpha, 0.0)),
+            mu1=h.mu1.at[i].set(reg.mu1),
+            mu2=h.mu2.at[i].set(reg.mu2),
+            expected_decrease=h.expected_decrease.at[i].set(expected),
+            actual_decrease=h.actual_decrease.at[i].set(jnp.where(accepted, improvement, 0.0)),
+        )
+        keep = lambda new, old: jnp.where(accepted, new, old)  # noqa: E731
+        return _Loop(
+            xs=keep(xs_new, c.xs),
+            us=keep(us_new, c.us),
+            k=jnp.where(bp.ok, bp.k, c.k),
+            K=jnp.where(bp.ok, bp.K, c.K),
+            cost=keep(cost_new, c.cost),
+            reg=new_reg,
+            iteration=i + 1,
+            status=status.astype(jnp.int32),
+            history=history,
+        )
+
+    init = _Loop(
+        xs=xs0,
+        us=us0,
+        k=jnp.zeros((H, m)),
+        K=jnp.zeros((H, m, n)),
+        cost=cost0,
+        reg=reg0,
+        iteration=jnp.array(0),
+        status=jnp.where(finite0, Status.RUNNING, Status.DIVERGED).astype(jnp.int32),
+        history=History.empty(s.max_iterations),
+    )
+    if s.max_iterations == 0:
+        out = init
+    else:
+        out = jax.lax.while_loop(lambda c: c.status == Status.RUNNING, iterate, init)
+    return Solution(
+        xs=out.xs,
+        us=out.us,
+        k=out.k,
+        K=out.K,
+        cost=out.cost,
+        iterations=out.iteration,
+        status=out.status,
+        regularization=out.reg,
+        history=out.history,
+    )

@@ -1,0 +1,138 @@
+"""The double inverted pendulum on a cart (Liu & Zhang, eqs. 1-2).
+
+Notation
+--------
+State ``x = [p, p_dot, th1, th1_dot, th2, th2_dot]`` (paper eq. 1): cart position and
+absolute rod angles measured from the upward vertical (upright = 0, hanging = pi), each
+followed by its rate.  Input ``u``: horizontal force on the cart, shape ``(1,)``.
+
+With ``q = [p, th1, th2]`` the equations of motion are (paper eq. 2)
+
+    D(q) q_dd + C(q, q_d) q_d + G(q) = H u,
+
+    d1 = m0 + m1 + m2,   d2 = (m1/2 + m2) L1,   d3 = m2 L2 / 2,
+    d4 = (m1/3 + m2) L1^2,   d5 = m2 L1 L2 / 2,   d6 = m2 L2^2 / 3,
+    f1 = (m1/2 + m2) L1 g,   f2 = m2 L2 g / 2,
+
+    D = [[d1, d2 c1, d3 c2], [d2 c1, d4, d5 c12], [d3 c2, d5 c12, d6]],
+    C q_d = [-d2 s1 th1_d^2 - d3 s2 th2_d^2,  d5 s12 th2_d^2,  -d5 s12 th1_d^2],
+    G = [0, -f1 s1, -f2 s2],   H = [1, 0, 0],
+
+with c1 = cos th1, s12 = sin(th1 - th2) and so on.  The paper prints the gravity term of
+rod 1 as ``(m1 + m2)/2 L1 g``; the Lagrangian of uniform rods gives ``(m1/2 + m2) L1 g``
+(matching d2).  ``gravity_typo=True`` reproduces the printed, non-physical term that the
+authors' code used; it is off by default.
+
+Total energy ``E = 1/2 q_d^T D q_d + f1 cos th1 + f2 cos th2`` is conserved for u = 0 and
+obeys ``dE/dt = u p_dot`` otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import jax
+import jax.numpy as jnp
+
+from swingup.errors import ConfigError
+
+PHYSICAL_PARAMETERS = ("m0", "m1", "m2", "L1", "L2", "g")
+
+
+def _check_positive(name: str, value) -> None:
+    """Raise a ConfigError for a concrete non-positive or non-finite parameter."""
+    if isinstance(value, jax.core.Tracer):
+        return
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return  # batched (array-valued) parameters are checked by whoever built them
+    if not math.isfinite(v) or v <= 0.0:
+        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class CartDoublePendulum:
+    """Cart carrying two uniform rods in series; physical parameters are traced data.
+
+    Defaults are the paper authors' parameters (m0 = 1 kg, m1 = m2 = 0.1 kg,
+    L1 = L2 = 0.5 m, g = 9.81 m/s^2).  Because the parameters are pytree leaves, a jitted
+    function that takes the model as an argument does not recompile when a mass changes,
+    and a model with array-valued parameters can be ``vmap``-ed over.
+
+    Example
+    -------
+    >>> model = CartDoublePendulum(m0=1.5, m1=0.5, m2=0.75, L1=0.5, L2=0.75)
+    >>> model.ode(jnp.zeros(6), 1.0)  # doctest: +SKIP
+    """
+
+    m0: float = 1.0
+    m1: float = 0.1
+    m2: float = 0.1
+    L1: float = 0.5
+    L2: float = 0.5
+    g: float = 9.81
+    gravity_typo: bool = field(default=False, metadata=dict(static=True))
+
+    state_dim: ClassVar[int] = 6
+    control_dim: ClassVar[int] = 1
+    state_names: ClassVar[tuple[str, ...]] = ("p", "p_dot", "th1", "th1_dot", "th2", "th2_dot")
+    state_units: ClassVar[tuple[str, ...]] = ("m", "m/s", "rad", "rad/s", "rad", "rad/s")
+    angle_indices: ClassVar[tuple[int, ...]] = (2, 4)
+    position_indices: ClassVar[tuple[int, ...]] = (0, 2, 4)
+    velocity_indices: ClassVar[tuple[int, ...]] = (1, 3, 5)
+
+    def __post_init__(self) -> None:
+        for name in PHYSICAL_PARAMETERS:
+            _check_positive(name, getattr(self, name))
+
+    # -- terms of eq. (2) ---------------------------------------------------------------
+    def _coefficients(self):
+        m0, m1, m2, L1, L2, g = (self.m0, self.m1, self.m2, self.L1, self.L2, self.g)
+        d1 = m0 + m1 + m2
+        d2 = (m1 / 2 + m2) * L1
+        d3 = m2 * L2 / 2
+        d4 = (m1 / 3 + m2) * L1**2
+        d5 = m2 * L1 * L2 / 2
+        d6 = m2 * L2**2 / 3
+        f1 = ((m1 + m2) / 2 if self.gravity_typo else (m1 / 2 + m2)) * L1 * g
+        f2 = m2 * L2 * g / 2
+        return d1, d2, d3, d4, d5, d6, f1, f2
+
+    def mass_matrix(self, x: jax.Array) -> jax.Array:
+        """D(q) of eq. (2), shape (3, 3), symmetric positive definite."""
+        d1, d2, d3, d4, d5, d6, _, _ = self._coefficients()
+        th1, th2 = x[2], x[4]
+        c1, c2, c12 = jnp.cos(th1), jnp.cos(th2), jnp.cos(th1 - th2)
+        return jnp.array(
+            [[d1, d2 * c1, d3 * c2], [d2 * c1, d4, d5 * c12], [d3 * c2, d5 * c12, d6]]
+        )
+
+    def ode(self, x: jax.Array, u) -> jax.Array:
+        """Continuous dynamics x_dot = f(x, u); ``x`` (6,), ``u`` (1,) or scalar -> (6,).
+
+        Solves D q_dd = H u - C q_d - G with a linear solve (D is SPD), never an inverse.
+        """
+        x = jnp.asarray(x)
+        force = jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,))[0]
+        _, d2, d3, _, d5, _, f1, f2 = self._coefficients()
+        th1, th1_d, th2, th2_d = x[2], x[3], x[4], x[5]
+        s1, s2, s12 = jnp.sin(th1), jnp.sin(th2), jnp.sin(th1 - th2)
+        coriolis = jnp.array(
+            [-d2 * s1 * th1_d**2 - d3 * s2 * th2_d**2, d5 * s12 * th2_d**2, -d5 * s12 * th1_d**2]
+        )
+        gravity = jnp.array([0.0, -f1 * s1, -f2 * s2])
+        rhs = jnp.array([force, 0.0, 0.0]) - coriolis - gravity
+        qdd = jnp.linalg.solve(self.mass_matrix(x), rhs)
+        return jnp.array([x[1], qdd[0], x[3], qdd[1], x[5], qdd[2]])
+
+    def energy(self, x: jax.Array) -> jax.Array:
+        """Total mechanical energy E = 1/2 q_d^T D q_d + f1 cos th1 + f2 cos th2."""
+        x = jnp.asarray(x)
+        *_, f1, f2 = self._coefficients()
+        qd = x[jnp.array(self.velocity_indices)]
+        kinetic = 0.5 * qd @ self.mass_matrix(x) @ qd
+        return kinetic + f1 * jnp.cos(x[2]) + f2 * jnp.cos(x[4])
