@@ -36,7 +36,6 @@ horizon, so a solve is a single compiled call; the result has a fixed shape.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import IntEnum
 from typing import NamedTuple
 
 import jax
@@ -44,31 +43,7 @@ import jax.numpy as jnp
 
 from swingup.problem import Problem
 from swingup.solvers.box_qp import box_qp
-
-
-class Status(IntEnum):
-    """Why a solve stopped."""
-
-    RUNNING = 0
-    CONVERGED = 1
-    MAX_ITERATIONS = 2
-    LINE_SEARCH_FAILED = 3
-    BACKWARD_PASS_FAILED = 4
-    DIVERGED = 5
-
-    @property
-    def message(self) -> str:
-        return _STATUS_MESSAGES[self]
-
-
-_STATUS_MESSAGES = {
-    Status.RUNNING: "still running",
-    Status.CONVERGED: "converged: cost change below tolerance",
-    Status.MAX_ITERATIONS: "stopped at the iteration cap; raise max_iterations for a finer optimum",
-    Status.LINE_SEARCH_FAILED: "line search found no decrease even at the largest regularisation",
-    Status.BACKWARD_PASS_FAILED: "Q_uu stayed indefinite up to mu_max; check the cost's R > 0",
-    Status.DIVERGED: "the initial rollout is not finite; start from smaller controls",
-}
+from swingup.status import Status
 
 
 @jax.tree_util.register_dataclass

@@ -1,0 +1,1 @@
+"""Independent reference solvers (optional dependencies) used to check swingup's own."""
