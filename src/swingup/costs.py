@@ -26,7 +26,8 @@ import jax.numpy as jnp
 
 def wrap_angle(a: jax.Array) -> jax.Array:
     """Wrap angles to [-pi, pi)."""
-    return (a + jnp.pi) % (2.0 * jnp.pi) - jnp.pi
+    w = (a + jnp.pi) % (2.0 * jnp.pi) - jnp.pi
+    return jnp.where(w >= jnp.pi, w - 2.0 * jnp.pi, w)  # (a + pi) % 2pi may round up to 2pi
 
 
 def state_error(x: jax.Array, target: jax.Array, angle_indices: tuple[int, ...]) -> jax.Array:
@@ -43,11 +44,12 @@ def state_error(x: jax.Array, target: jax.Array, angle_indices: tuple[int, ...])
 class TrackingCost:
     """Quadratic tracking cost with wrapped angle errors plus optional shaping terms.
 
-    Shapes: ``Q`` (n,), ``R`` (m,), ``target`` (n,), ``angle_cos`` (len(angle_indices),).
+    Shapes: ``Q`` (n,), ``R`` (m,) or scalar, ``target`` (n,) (None: zero), ``angle_cos``
+    (len(angle_indices),) or scalar (None: no angle feature).
     """
 
     Q: jax.Array
-    R: jax.Array
+    R: jax.Array | float
     terminal_scale: float = 10.0
     target: jax.Array | None = None
     angle_cos: jax.Array | None = None
@@ -55,26 +57,20 @@ class TrackingCost:
     cart_limit: float = 1.0
     angle_indices: tuple[int, ...] = field(default=(2, 4), metadata=dict(static=True))
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "Q", jnp.asarray(self.Q, dtype=float))
-        object.__setattr__(self, "R", jnp.atleast_1d(jnp.asarray(self.R, dtype=float)))
-        if self.target is None:
-            object.__setattr__(self, "target", jnp.zeros(self.Q.shape[-1]))
-        if self.angle_cos is None:
-            object.__setattr__(self, "angle_cos", jnp.zeros(len(self.angle_indices)))
-
     def terms(self, x: jax.Array, u: jax.Array | None) -> dict[str, jax.Array]:
         """Each named term of the running cost (``u=None``: terminal, no control term)."""
-        e = state_error(x, self.target, self.angle_indices)
+        target = jnp.zeros_like(x) if self.target is None else jnp.asarray(self.target)
+        e = state_error(x, target, self.angle_indices)
         idx = jnp.array(self.angle_indices, dtype=int)
-        overshoot = jnp.abs(x[0] - self.target[0]) - self.cart_limit
+        angle_cos = 0.0 if self.angle_cos is None else jnp.asarray(self.angle_cos)
+        overshoot = jnp.abs(x[0] - target[0]) - self.cart_limit
         terms = {
-            "state": jnp.sum(self.Q * e**2),
-            "angle_cos": jnp.sum(self.angle_cos * (1.0 - jnp.cos(e[idx]))),
+            "state": jnp.sum(jnp.asarray(self.Q) * e**2),
+            "angle_cos": jnp.sum(angle_cos * (1.0 - jnp.cos(e[idx]))),
             "cart_wall": self.cart_wall * jax.nn.relu(overshoot) ** 2,
         }
         if u is not None:
-            terms["control"] = jnp.sum(self.R * jnp.reshape(u, (-1,)) ** 2)
+            terms["control"] = jnp.sum(jnp.asarray(self.R) * jnp.reshape(u, (-1,)) ** 2)
         return terms
 
     def stage(self, x: jax.Array, u: jax.Array) -> jax.Array:

@@ -19,19 +19,18 @@ import jax.numpy as jnp
 @dataclass(frozen=True)
 class Problem:
     """``dynamics`` has ``step(x, u)``, ``state_dim``, ``control_dim``; ``cost`` has
-    ``stage(x, u)`` and ``terminal(x)``; ``u_max`` (m,) with ``inf`` for no limit."""
+    ``stage(x, u)`` and ``terminal(x)``; ``u_max`` scalar or (m,), ``None``/``inf`` for no limit."""
 
     dynamics: Any
     cost: Any
     horizon: int = field(metadata=dict(static=True))
     u_max: jax.Array | None = None
 
-    def __post_init__(self) -> None:
-        if self.u_max is None:
-            object.__setattr__(self, "u_max", jnp.full(self.control_dim, jnp.inf))
-        else:
-            u_max = jnp.asarray(self.u_max, dtype=float)
-            object.__setattr__(self, "u_max", jnp.broadcast_to(u_max, (self.control_dim,)))
+    @property
+    def bound(self) -> jax.Array:
+        """u_max broadcast to (m,); inf where unbounded."""
+        u_max = jnp.inf if self.u_max is None else jnp.asarray(self.u_max, dtype=float)
+        return jnp.broadcast_to(u_max, (self.control_dim,))
 
     @property
     def state_dim(self) -> int:
@@ -43,7 +42,7 @@ class Problem:
 
     def clip(self, us: jax.Array) -> jax.Array:
         """Project controls onto the box |u| <= u_max."""
-        return jnp.clip(us, -self.u_max, self.u_max)
+        return jnp.clip(us, -self.bound, self.bound)
 
     def rollout(self, x0: jax.Array, us: jax.Array) -> jax.Array:
         """States ``xs`` (H+1, n) from ``x0`` (n,) under controls ``us`` (H, m)."""

@@ -43,30 +43,45 @@ class StepInfo(NamedTuple):
 
 
 class PlanState(NamedTuple):
-    """What a receding-horizon controller carries from one step to the next."""
+    """What a receding-horizon controller carries from one step to the next, aligned so
+    that index 0 is the current time."""
 
     us: jax.Array  # (H, m) current plan
+    xs: jax.Array  # (H+1, n) its predicted states (DDP: reference of the feedback policy)
+    K: jax.Array  # (H, m, n) its feedback gains (zero for MPPI)
     key: jax.Array  # PRNG key
     regularization: ddp.Regularization  # DDP's mu1/mu2 (unused by MPPI)
 
 
-def shift(us: jax.Array) -> jax.Array:
-    """Drop the applied control and repeat the last one: (H, m) -> (H, m)."""
-    return jnp.concatenate([us[1:], us[-1:]], axis=0)
+def shift(a: jax.Array) -> jax.Array:
+    """Drop the first entry along axis 0 and repeat the last one (same shape)."""
+    return jnp.concatenate([a[1:], a[-1:]], axis=0)
 
 
-def _random_plan(key, problem: Problem, scale):
+def _initial_state(problem: Problem, us: jax.Array, x0: jax.Array, key) -> PlanState:
+    H, n, m = problem.horizon, problem.state_dim, problem.control_dim
+    xs = problem.rollout(jnp.asarray(x0, dtype=float), us)
+    return PlanState(us, xs, jnp.zeros((H, m, n)), key, ddp.Regularization.init())
+
+
+def _random_plan(key, problem: Problem, scale) -> jax.Array:
     shape = (problem.horizon, problem.control_dim)
     return problem.clip(jax.random.uniform(key, shape, minval=-1.0, maxval=1.0) * scale)
 
 
-def _safe_first(us_solved, ok, us_prev):
-    """First control of the solved plan, else of the previous plan (already shifted to
-    start now), else zero; also returns the plan used and whether a fallback happened."""
-    plan = jnp.where(ok, us_solved, us_prev)
-    u = plan[0]
+def _next_state(
+    state: PlanState, ok, us, xs, K, key, reg
+) -> tuple[jax.Array, PlanState, jax.Array]:
+    """Pick the solved plan if ``ok`` else the previous one (already aligned to now); return
+    its first control (zero if not finite), the shifted plan and the fallback flag."""
+    keep = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
+    us, xs, K = keep(us, state.us), keep(xs, state.xs), keep(K, state.K)
+    u = us[0]
     finite = jnp.all(jnp.isfinite(u))
-    return jnp.where(finite, u, 0.0), plan, ~ok | ~finite
+    new = PlanState(
+        shift(us), shift(xs), shift(K), key, jax.tree.map(keep, reg, state.regularization)
+    )
+    return jnp.where(finite, u, 0.0), new, ~ok | ~finite
 
 
 @jax.tree_util.register_dataclass
@@ -81,22 +96,22 @@ class DDPController:
 
     def init(self, x0: jax.Array, key: jax.Array) -> PlanState:
         key, sub = jax.random.split(key)
-        return PlanState(
-            _random_plan(sub, self.problem, self.init_scale), key, ddp.Regularization.init()
+        return _initial_state(
+            self.problem, _random_plan(sub, self.problem, self.init_scale), x0, key
         )
 
     def step(self, x: jax.Array, state: PlanState):
         key, sub = jax.random.split(state.key)
         if self.warm_start == "random":
-            guess = _random_plan(sub, self.problem, self.init_scale)
+            guess = (_random_plan(sub, self.problem, self.init_scale), None, None)
         else:
-            guess = state.us
-        sol = ddp.solve(self.problem, x, guess, self.settings, state.regularization)
+            guess = (state.us, state.xs, state.K)
+        us, xs, K = guess
+        sol = ddp.solve(self.problem, x, us, self.settings, state.regularization, xs, K)
         ok = sol.status != Status.DIVERGED
-        u, plan, fallback = _safe_first(sol.us, ok, state.us)
-        reg = jax.tree.map(lambda a, b: jnp.where(ok, a, b), sol.regularization, state.regularization)
+        u, new, fallback = _next_state(state, ok, sol.us, sol.xs, sol.K, key, sol.regularization)
         info = StepInfo(sol.cost, sol.iterations, sol.status, fallback, jnp.asarray(jnp.nan))
-        return u, PlanState(shift(plan), key, reg), info
+        return u, new, info
 
 
 @jax.tree_util.register_dataclass
@@ -108,14 +123,16 @@ class MPPIController:
     settings: mppi.MPPISettings = mppi.MPPISettings()
 
     def init(self, x0: jax.Array, key: jax.Array) -> PlanState:
-        shape = (self.problem.horizon, self.problem.control_dim)
-        return PlanState(jnp.zeros(shape), key, ddp.Regularization.init())
+        us = jnp.zeros((self.problem.horizon, self.problem.control_dim))
+        return _initial_state(self.problem, us, x0, key)
 
     def step(self, x: jax.Array, state: PlanState):
         key, sub = jax.random.split(state.key)
         res = mppi.solve(self.problem, x, state.us, sub, self.settings)
         ok = res.status != Status.DIVERGED
-        u, plan, fallback = _safe_first(res.us, ok, state.us)
+        u, new, fallback = _next_state(
+            state, ok, res.us, res.xs, state.K, key, state.regularization
+        )
         iterations = jnp.asarray(self.settings.iterations)
         info = StepInfo(res.cost, iterations, res.status, fallback, res.effective_samples)
-        return u, PlanState(shift(plan), key, state.regularization), info
+        return u, new, info

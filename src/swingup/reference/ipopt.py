@@ -21,9 +21,12 @@ the same).
 
 The NLP uses *multiple shooting*: all ``x_k`` and ``u_k`` are decision variables and the
 dynamics are equality constraints.  The cost reported as ``cost`` is re-evaluated by
-rolling the controls out from ``x0`` through RK4 in numpy (single shooting), so it is
-directly comparable with a shooting solver; ``cost_multiple_shooting`` is the objective
-evaluated on IPOPT's own states.
+rolling the returned controls out from ``x0`` through RK4 in numpy (single shooting), so
+it is directly comparable with a shooting solver; ``cost_multiple_shooting`` is the
+objective evaluated on IPOPT's own states.  Because a balancing plan is unstable open
+loop, the returned controls are IPOPT's corrected by TVLQR feedback during that roll-out
+(round-off sized corrections, see :func:`ipopt_plan`); compare costs, not trajectories
+re-rolled through another RK4 implementation.
 
 CasADi is an optional (test) dependency; it is imported inside the functions.
 
@@ -37,7 +40,6 @@ Example
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
@@ -47,6 +49,7 @@ __all__ = [
     "BOGDANOV",
     "best_ipopt_plan",
     "ipopt_plan",
+    "interpolated_states",
     "mpc_seed",
     "ode",
     "rk4_step",
@@ -130,7 +133,7 @@ def ode(x, u, *, m0, m1, m2, L1, L2, g) -> np.ndarray:
     """Continuous dynamics x_dot = f(x, u) in numpy; ``x`` (6,), ``u`` scalar or (1,)."""
     x = np.asarray(x, dtype=float)
     u = float(np.reshape(u, -1)[0])
-    return np.array(_ode_terms(x, u, (m0, m1, m2, L1, L2, g), math.sin, math.cos))
+    return np.array(_ode_terms(x, u, (m0, m1, m2, L1, L2, g), np.sin, np.cos))
 
 
 def _rk4(f, x, u, dt):
@@ -186,10 +189,10 @@ def trajectory_cost(xs, us, *, Q, R, terminal_scale, target=None) -> float:
 # ---------------------------------------------------------------------------------------
 # The multiple-shooting NLP
 # ---------------------------------------------------------------------------------------
-# Parameter vector of the NLP: x0 (6), physics (6), dt, Q (36, row-major), R,
-# terminal_scale, target (6).  Everything numeric is a parameter, so one built solver
-# serves every call with the same horizon and IPOPT options.
-_N_PARAMS = 6 + 6 + 1 + 36 + 1 + 1 + 6
+# Parameter vector of the NLP: physics (6), dt, Q (36, row-major), R, terminal_scale,
+# target (6); x0 enters through the bounds of x_0.  Everything numeric is a parameter or
+# a bound, so one built solver serves every call with the same horizon and options.
+_N_PARAMS = 6 + 1 + 36 + 1 + 1 + 6
 _SOLVER_CACHE: dict[tuple, Any] = {}
 
 
@@ -213,25 +216,27 @@ def _build_solver(horizon: int, max_iter: int, print_level: int, options: tuple)
     tgt = ca.SX.sym("target", n)
     err = xs_ - tgt
     err = ca.vertcat(
-        *[ca.atan2(ca.sin(err[i]), ca.cos(err[i])) if i in ANGLE_INDICES else err[i] for i in range(n)]
+        *[
+            ca.atan2(ca.sin(err[i]), ca.cos(err[i])) if i in ANGLE_INDICES else err[i]
+            for i in range(n)
+        ]
     )
     quad = ca.Function("quad", [xs_, Qs, tgt], [ca.mtimes([err.T, Qs, err])])
 
     X = ca.SX.sym("X", n, N + 1)
     U = ca.SX.sym("U", 1, N)
     P = ca.SX.sym("P", _N_PARAMS)
-    x0 = P[0:6]
-    phys_p = P[6:12]
-    dt_p = P[12]
-    Q_p = ca.reshape(P[13:49], n, n).T
-    R_p = P[49]
-    ts_p = P[50]
-    tgt_p = P[51:57]
+    phys_p = P[0:6]
+    dt_p = P[6]
+    Q_p = ca.reshape(P[7:43], n, n).T
+    R_p = P[43]
+    ts_p = P[44]
+    tgt_p = P[45:51]
 
     X_next = step.map(N)(X[:, :N], U, phys_p, dt_p)
     stage = quad.map(N)(X[:, :N], Q_p, tgt_p)
     J = ca.sum2(stage) + R_p * ca.sumsqr(U) + ts_p * quad(X[:, N], Q_p, tgt_p)
-    g = ca.vertcat(ca.vec(X[:, 0] - x0), ca.vec(X[:, 1:] - X_next))
+    g = ca.vec(X[:, 1:] - X_next)  # x_0 is fixed by its bounds
 
     # variables interleaved in time: [x_0, u_0, x_1, u_1, ..., x_N] (banded KKT system)
     w = ca.vertcat(*[ca.vertcat(X[:, k], U[:, k]) for k in range(N)], X[:, N])
@@ -354,12 +359,26 @@ def ipopt_plan(
     roll-out of ``us_init`` from ``x0``.  ``u_max`` (scalar) adds ``|u_k| <= u_max``.
 
     Returns a dict with
-      ``cost``: J of the roll-out of the returned controls from ``x0`` (single shooting),
-      ``cost_multiple_shooting``: J on IPOPT's own states,
-      ``states`` (N+1, 6): IPOPT's states, ``controls`` (N, 1),
-      ``rollout_states`` (N+1, 6), ``max_defect``: max |roll-out - states|,
+      ``cost``: J of ``rollout(x0, controls)`` (single shooting, numpy RK4) -- the number
+      to compare with a shooting solver;
+      ``states`` (N+1, 6), ``controls`` (N, 1): an open-loop pair with
+      ``rollout(x0, controls) == states`` exactly (see below);
+      ``cost_multiple_shooting``: J on IPOPT's own states and controls,
+      ``states_multiple_shooting`` (N+1, 6), ``controls_multiple_shooting`` (N, 1): IPOPT's
+      solution as is;
+      ``cost_plain_rollout``: J of the plain roll-out of IPOPT's controls;
+      ``max_deviation``: max |states - states_multiple_shooting|;
       ``success`` (IPOPT converged), ``status`` (IPOPT's return status),
       ``iterations``, ``solve_time`` (s, excluding the one-off solver construction).
+
+    Why two sets of states: a plan that balances the pendulum for a few seconds is
+    unstable open loop, so rolling IPOPT's controls out again amplifies its round-off
+    dynamics defects (~1e-15) by ~e^(10 t) -- to O(1) after ~3 s (``cost_plain_rollout``
+    is then meaningless).  The returned ``controls`` are IPOPT's corrected by TVLQR
+    feedback during the roll-out (as a DDP forward pass does); they stay within round-off
+    of IPOPT's (``max_deviation``) and their roll-out *is* ``states``.  Rolling them out
+    through a different implementation of RK4 (other operation order) diverges in the
+    same way, so compare costs, not re-rolled trajectories, over long horizons.
     """
     N = int(horizon)
     if N < 1:
@@ -376,9 +395,10 @@ def ipopt_plan(
         if us0.size != N:
             raise ValueError(f"us_init must have {N} entries, got {us0.size}")
     if xs_init is None:
-        xs0 = rollout(x0, us0, **phys, dt=dt)
+        with np.errstate(all="ignore"):
+            xs0 = rollout(x0, us0, **phys, dt=dt)
     else:
-        xs0 = np.asarray(xs_init, dtype=float)
+        xs0 = np.array(xs_init, dtype=float)
         if xs0.shape != (N + 1, STATE_DIM):
             raise ValueError(f"xs_init must have shape {(N + 1, STATE_DIM)}, got {xs0.shape}")
     if u_max is not None:
@@ -387,13 +407,14 @@ def ipopt_plan(
         xs0 = np.nan_to_num(xs0, nan=0.0, posinf=1e3, neginf=-1e3)
 
     solver = _get_solver(N, max_iter, print_level, ipopt_options)
-    p = np.concatenate(
-        [x0, [m0, m1, m2, L1, L2, g, dt], Qm.reshape(-1), [R, terminal_scale], tgt]
-    )
+    p = np.concatenate([[m0, m1, m2, L1, L2, g, dt], Qm.reshape(-1), [R, terminal_scale], tgt])
     inf = np.inf if u_max is None else float(u_max)
-    lbx = _pack(np.full((N + 1, STATE_DIM), -np.inf), np.full(N, -inf))
-    ubx = _pack(np.full((N + 1, STATE_DIM), np.inf), np.full(N, inf))
-    n_g = STATE_DIM * (N + 1)
+    x_lo = np.full((N + 1, STATE_DIM), -np.inf)
+    x_hi = np.full((N + 1, STATE_DIM), np.inf)
+    x_lo[0] = x_hi[0] = xs0[0] = x0
+    lbx = _pack(x_lo, np.full(N, -inf))
+    ubx = _pack(x_hi, np.full(N, inf))
+    n_g = STATE_DIM * N
 
     t0 = time.perf_counter()
     sol = solver(x0=_pack(xs0, us0), p=p, lbx=lbx, ubx=ubx, lbg=np.zeros(n_g), ubg=np.zeros(n_g))
@@ -406,11 +427,24 @@ def ipopt_plan(
     with np.errstate(all="ignore"):
         raw = rollout(x0, us_ms, **phys, dt=dt)
         cost_raw = trajectory_cost(raw, us_ms, **cost_kw)
-    xs, us = _stabilised_rollout(
-        x0, xs_ms, us_ms, Q=Qm, R=float(R), terminal_scale=float(terminal_scale),
-        u_max=u_max, phys=phys, dt=dt,
-    )
-    cost_ss = trajectory_cost(rollout(x0, us, **phys, dt=dt), us, **cost_kw)
+    xs, us = raw, us_ms  # fall-back when IPOPT returned non-finite values
+    with np.errstate(all="ignore"):
+        if np.all(np.isfinite(xs_ms)) and np.all(np.isfinite(us_ms)):
+            try:
+                xs, us = _stabilised_rollout(
+                    x0,
+                    xs_ms,
+                    us_ms,
+                    Q=Qm,
+                    R=float(R),
+                    terminal_scale=float(terminal_scale),
+                    u_max=u_max,
+                    phys=phys,
+                    dt=dt,
+                )
+            except np.linalg.LinAlgError:
+                pass
+        cost_ss = trajectory_cost(rollout(x0, us, **phys, dt=dt), us, **cost_kw)
     return dict(
         cost=cost_ss if np.isfinite(cost_ss) else float("inf"),
         cost_multiple_shooting=cost_ms,
@@ -430,44 +464,42 @@ def ipopt_plan(
 # ---------------------------------------------------------------------------------------
 # Initial guesses
 # ---------------------------------------------------------------------------------------
-def mpc_seed(
-    x0,
-    horizon: int,
-    *,
-    mpc_horizon: int = 10,
-    terminal_scale_mpc: float | None = None,
-    u_max: float | None = None,
-    **problem,
-) -> np.ndarray:
+_PHYSICS = ("m0", "m1", "m2", "L1", "L2", "g", "dt")
+
+
+def mpc_seed(x0, horizon: int, *, mpc_horizon: int = 30, **problem) -> np.ndarray:
     """Controls (N,) of a closed-loop receding-horizon (MPC) run, as an initial guess.
 
-    At every step a short-horizon (``mpc_horizon``) version of the same problem is solved
-    by IPOPT, warm-started from the previous plan shifted by one step, and its first
-    control is applied to the RK4 model.  ``problem`` holds the keyword arguments of
-    :func:`ipopt_plan` (physics, ``dt``, ``Q``, ``R``, ``terminal_scale``, ``target``).
+    At every step the same problem with horizon ``mpc_horizon`` is solved by IPOPT,
+    warm-started from the previous plan shifted by one step, and its first control is
+    applied to the RK4 model.  ``problem`` holds the keyword arguments of
+    :func:`ipopt_plan` (physics, ``dt``, ``Q``, ``R``, ``terminal_scale``, ``target``,
+    ``u_max``).  On the ``bogdanov`` swing-up a horizon of 30 steps (1.5 s) swings up and
+    balances; 10-20 steps do not find the best optimum when used as a seed.
     """
-    problem = dict(problem)
-    if terminal_scale_mpc is not None:
-        problem["terminal_scale"] = terminal_scale_mpc
-    phys = {k: problem[k] for k in ("m0", "m1", "m2", "L1", "L2", "g", "dt")}
+    problem = {k: v for k, v in problem.items() if k not in ("max_iter", "print_level")}
+    phys = {k: problem[k] for k in _PHYSICS}
     x = np.asarray(x0, dtype=float).reshape(STATE_DIM)
     us_plan = np.zeros(mpc_horizon)
     applied = np.zeros(int(horizon))
     for k in range(int(horizon)):
-        res = ipopt_plan(x, mpc_horizon, us_init=us_plan, u_max=u_max, max_iter=200, **problem)
-        u_plan = res["controls"][:, 0]
+        res = ipopt_plan(x, mpc_horizon, us_init=us_plan, max_iter=500, **problem)
+        u_plan = res["controls_multiple_shooting"][:, 0]
         applied[k] = u_plan[0]
         x = rk4_step(x, applied[k], **phys)
         us_plan = np.concatenate([u_plan[1:], u_plan[-1:]])
     return applied
 
 
-def _interpolated_states(x0, horizon: int, target, ramp_steps: int) -> np.ndarray:
-    """States that move the angles linearly from x0's to the target's over ramp_steps."""
-    x0 = np.asarray(x0, dtype=float)
+def interpolated_states(x0, horizon: int, *, target=None, ramp_steps: int | None = None):
+    """State guess (N+1, 6): cart position and angles move linearly from ``x0`` to
+    ``target`` over ``ramp_steps`` (default: the horizon) and then stay there; rates 0."""
+    x0 = np.asarray(x0, dtype=float).reshape(STATE_DIM)
     target = np.zeros(STATE_DIM) if target is None else np.asarray(target, dtype=float)
-    s = np.clip(np.arange(horizon + 1) / max(ramp_steps, 1), 0.0, 1.0)
-    xs = np.tile(x0, (horizon + 1, 1))
+    ramp = horizon if ramp_steps is None else ramp_steps
+    s = np.clip(np.arange(horizon + 1) / max(ramp, 1), 0.0, 1.0)
+    xs = np.zeros((horizon + 1, STATE_DIM))
+    xs[0] = x0
     for i in (0, *ANGLE_INDICES):
         xs[:, i] = x0[i] + s * (target[i] - x0[i])
     return xs
@@ -481,55 +513,76 @@ def best_ipopt_plan(
     xs_init=None,
     n_random: int = 3,
     random_scale: float = 10.0,
-    seeds: tuple[int, ...] | None = None,
-    use_mpc_seed: bool = True,
     use_interpolated_seed: bool = True,
+    use_homotopy_seed: bool = True,
+    use_mpc_seed: bool = True,
+    mpc_horizon: int = 30,
     verbose: bool = False,
     **problem,
 ) -> dict[str, Any]:
     """Run :func:`ipopt_plan` from several initial guesses and return the cheapest result.
 
-    Guesses: zero controls; ``n_random`` uniform random control sequences in
-    ``±random_scale`` (seeds ``0..n_random-1`` unless ``seeds`` is given); states that
-    interpolate the angles linearly to the target over the horizon (``xs_init`` guess);
-    the closed-loop trajectory of :func:`mpc_seed`; and ``us_init``/``xs_init`` when given.
-    ``problem`` holds the remaining keyword arguments of :func:`ipopt_plan`.
+    ``problem`` holds the remaining keyword arguments of :func:`ipopt_plan` (physics,
+    ``dt``, ``Q``, ``R``, ``terminal_scale``, ``target``, ``u_max``, ``max_iter``,
+    ``print_level``).  Guesses, in order:
 
-    The result is that of the best run (lowest single-shooting ``cost``) with two extra
-    entries: ``seed`` (the name of the winning guess) and ``runs`` (a list of
-    ``(name, cost, success, iterations, solve_time)`` for every guess).
+    ``zeros``         zero controls (the hanging state is a stationary point);
+    ``random<s>``     uniform controls in ``±random_scale``, ``np.random.default_rng(s)``
+                      for ``s < n_random``;
+    ``interpolated``  :func:`interpolated_states` (angles linear from x0 to the target
+                      over the horizon), zero controls;
+    ``homotopy``      solve with ``10 R`` from zero controls, then with ``R`` from there;
+    ``mpc``           the closed-loop controls of :func:`mpc_seed` (``mpc_horizon``);
+    ``given``         ``us_init`` / ``xs_init`` when given.
+
+    The result is that of the run with the lowest single-shooting ``cost`` among the
+    runs IPOPT reports as converged (among all runs if none converged; the first of
+    those equal to 1e-9 relative), with two extra
+    entries: ``seed`` (the winning guess's name) and ``runs``, a list of dicts
+    ``(seed, cost, cost_multiple_shooting, success, iterations, solve_time)`` for every
+    guess (``solve_time`` includes the seed's own preparation, e.g. the MPC run).
     """
     N = int(horizon)
-    target = problem.get("target")
-    guesses: list[tuple[str, dict]] = [("zeros", {})]
-    for seed in range(n_random) if seeds is None else seeds:
-        rng = np.random.default_rng(seed)
-        guesses.append((f"random{seed}", {"us_init": rng.uniform(-random_scale, random_scale, N)}))
-    if use_interpolated_seed:
-        guesses.append(("interpolated", {"xs_init": _interpolated_states(x0, N, target, N)}))
-    if us_init is not None or xs_init is not None:
-        guesses.append(("given", {"us_init": us_init, "xs_init": xs_init}))
+    x0 = np.asarray(x0, dtype=float).reshape(STATE_DIM)
+    runs: list[dict] = []
+    results: list[dict] = []
 
-    runs = []
-    best = None
-
-    def consider(name, res):
-        nonlocal best
-        runs.append((name, res["cost"], res["success"], res["iterations"], res["solve_time"]))
+    def run(name, prep_time=0.0, **init):
+        t0 = time.perf_counter()
+        res = ipopt_plan(x0, N, **init, **problem)
+        res = dict(res, seed=name, solve_time=time.perf_counter() - t0 + prep_time)
+        results.append(res)
+        keys = ("seed", "cost", "cost_multiple_shooting", "success", "iterations", "solve_time")
+        runs.append({k: res[k] for k in keys})
         if verbose:
-            print(f"{name:>14}: cost {res['cost']:.6g} success {res['success']} "
-                  f"iters {res['iterations']} {res['solve_time']:.2f} s")
-        if best is None or res["cost"] < best["cost"]:
-            best = dict(res, seed=name)
+            print(
+                f"{name:>12}: cost {res['cost']:.8g}  success {res['success']}  "
+                f"iterations {res['iterations']}  {res['solve_time']:.2f} s",
+                flush=True,
+            )
+        return res
 
-    for name, init in guesses:
-        consider(name, ipopt_plan(x0, N, **init, **problem))
+    run("zeros")
+    for seed in range(n_random):
+        rng = np.random.default_rng(seed)
+        run(f"random{seed}", us_init=rng.uniform(-random_scale, random_scale, N))
+    if use_interpolated_seed:
+        run("interpolated", xs_init=interpolated_states(x0, N, target=problem.get("target")))
+    if use_homotopy_seed:
+        t0 = time.perf_counter()
+        heavy = ipopt_plan(x0, N, **dict(problem, R=10.0 * float(problem["R"])))
+        prep = time.perf_counter() - t0
+        run("homotopy", prep, us_init=heavy["controls"], xs_init=heavy["states"])
     if use_mpc_seed:
         t0 = time.perf_counter()
-        us_mpc = mpc_seed(x0, N, **problem)
-        t_mpc = time.perf_counter() - t0
-        res = ipopt_plan(x0, N, us_init=us_mpc, **problem)
-        res["solve_time"] += t_mpc
-        consider("mpc", res)
+        us_mpc = mpc_seed(x0, N, mpc_horizon=mpc_horizon, **problem)
+        run("mpc", time.perf_counter() - t0, us_init=us_mpc)
+    if us_init is not None or xs_init is not None:
+        run("given", us_init=us_init, xs_init=xs_init)
+
+    pool = [r for r in results if r["success"]] or results
+    lowest = min(r["cost"] for r in pool)
+    # ties (the same optimum from several guesses, equal to round-off) go to the first
+    best = next(r for r in pool if r["cost"] <= lowest + 1e-9 * abs(lowest))
     best["runs"] = runs
     return best

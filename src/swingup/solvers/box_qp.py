@@ -20,6 +20,13 @@ def _clamped(k, grad, lo, hi):
     return ((k <= lo) & (grad > 0)) | ((k >= hi) & (grad < 0))
 
 
+def is_positive_definite(H: jax.Array) -> jax.Array:
+    """True when the symmetric matrix H (m, m) is positive definite (and finite)."""
+    if H.shape[0] == 1:
+        return (H[0, 0] > 0) & jnp.isfinite(H[0, 0])
+    return jnp.all(jnp.isfinite(jnp.linalg.cholesky(0.5 * (H + H.T))))
+
+
 def box_qp(H, g, lo, hi):
     """Return ``(k, free, positive_definite)`` with ``k`` (m,) the minimiser and ``free``
     (m,) the inputs not held at a bound.  ``positive_definite`` is False when H is not
@@ -28,7 +35,7 @@ def box_qp(H, g, lo, hi):
     if m == 1:
         h = H[0, 0]
         k = jnp.clip(-g / h, lo, hi)
-        return k, ~_clamped(k, g + h * k, lo, hi), (h > 0) & jnp.isfinite(h)
+        return k, ~_clamped(k, g + h * k, lo, hi), is_positive_definite(H)
     chol = jnp.linalg.cholesky(H)
     pd = jnp.all(jnp.isfinite(chol))
     objective = lambda k: 0.5 * k @ H @ k + g @ k  # noqa: E731

@@ -100,6 +100,7 @@ class History(NamedTuple):
     mu2: jax.Array
     expected_decrease: jax.Array
     actual_decrease: jax.Array
+    newton: jax.Array  # 1 where the pass used the exact second-order terms, 0 if Gauss-Newton
 
     @staticmethod
     def empty(n: int) -> History:
@@ -178,8 +179,13 @@ def backward_pass(
     d: _Derivatives,
     reg: Regularization,
     second_order: bool,
+    tensor_weight: jax.Array | float = 1.0,
 ) -> _Backward:
-    """Riccati-like sweep from k = H-1 down to 0 (paper eqs. 9, 10, 12, 13)."""
+    """Riccati-like sweep from k = H-1 down to 0 (paper eqs. 9, 10, 12, 13).
+
+    ``second_order`` (static) includes the tensor terms, scaled by ``tensor_weight``
+    (traced: 1 for full DDP, 0 for a Gauss-Newton pass without recompiling).
+    """
     n, m = problem.state_dim, problem.control_dim
     eye_n, eye_m = jnp.eye(n), jnp.eye(m)
 
@@ -201,14 +207,14 @@ def backward_pass(
         Q_uu_reg = l_uu + f_u.T @ V_xx_reg @ f_u + reg.mu2 * eye_m
         Q_ux_reg = l_ux + f_u.T @ V_xx_reg @ f_x
         if second_order:
-            T = tensor_term(x, u, V_x)
+            T = tensor_weight * tensor_term(x, u, V_x)
             Q_xx = Q_xx + T[:n, :n]
             Q_uu = Q_uu + T[n:, n:]
             Q_ux = Q_ux + T[n:, :n]
             Q_uu_reg = Q_uu_reg + T[n:, n:]
             Q_ux_reg = Q_ux_reg + T[n:, :n]
         Q_uu_reg = 0.5 * (Q_uu_reg + Q_uu_reg.T)
-        k, free, pd = box_qp(Q_uu_reg, Q_u, -problem.u_max - u, problem.u_max - u)
+        k, free, pd = box_qp(Q_uu_reg, Q_u, -problem.bound - u, problem.bound - u)
         H_free = jnp.where(free[:, None] & free[None, :], Q_uu_reg, eye_m)
         K = -jnp.linalg.solve(H_free, jnp.where(free[:, None], Q_ux_reg, 0.0))
         V_x = Q_x + K.T @ Q_uu @ k + K.T @ Q_u + Q_ux.T @ k
@@ -255,8 +261,15 @@ def solve(
     us_init: jax.Array,
     settings: DDPSettings = DDPSettings(),
     regularization: Regularization | None = None,
+    xs_init: jax.Array | None = None,
+    K_init: jax.Array | None = None,
 ) -> Solution:
     """Run DDP (``settings.second_order``) or iLQR from the initial guess ``us_init`` (H, m).
+
+    With ``xs_init`` (H+1, n) and ``K_init`` (H, m, n) -- a previous solution, shifted --
+    the first rollout follows the feedback policy u = us_init + K_init (x - xs_init)
+    instead of the open-loop controls.  On an unstable system this keeps a warm start
+    finite where an open-loop replay of the old controls over a long horizon diverges.
 
     Jit-compatible and ``vmap``-able; ``regularization`` carries mu1/mu2 between MPC
     solves (default: start at zero).
@@ -265,7 +278,11 @@ def solve(
     H, n, m = problem.horizon, problem.state_dim, problem.control_dim
     reg0 = Regularization.init() if regularization is None else regularization
     us0 = problem.clip(jnp.asarray(us_init, dtype=float).reshape(H, m))
-    xs0 = problem.rollout(x0, us0)
+    if xs_init is None:
+        xs0 = problem.rollout(x0, us0)
+    else:
+        K0 = jnp.zeros((H, m, n)) if K_init is None else K_init
+        xs0, us0, _ = _forward(problem, x0, xs_init, us0, jnp.zeros((H, m)), K0, 0.0)
     cost0 = problem.total_cost(xs0, us0)
     finite0 = jnp.isfinite(cost0)
     alphas = s.line_search_factor ** jnp.arange(s.line_search_steps)
@@ -274,22 +291,36 @@ def solve(
         d = linearize(problem, c.xs, c.us)
 
         # Backward pass, raising the regularisation until Q_uu is positive definite.
+        # Backward pass, raising the regularisation until Q_uu is positive definite.  In
+        # full DDP a failed pass is first retried at the same mu without the tensor terms
+        # (a Gauss-Newton step): far from a minimum the exact Hessian is indefinite, and
+        # raising mu instead would stall every later step too.
         def bp_cond(carry):
-            reg, bp = carry
-            return ~bp.ok & ~reg.exhausted(s)
+            reg, bp, tries, _ = carry
+            return (tries == 0) | (~bp.ok & ~reg.exhausted(s))
 
         def bp_body(carry):
-            reg, _ = carry
-            reg = reg.increase(s)
-            return reg, backward_pass(problem, c.xs, c.us, d, reg, s.second_order)
+            reg, _, tries, weight = carry
+            newton_failed = s.second_order & (tries == 1) & (weight == 1.0)
+            weight = jnp.where(tries > 0, 0.0, 1.0)
+            raise_mu = (tries > 0) & ~newton_failed
+            reg = jax.tree.map(lambda a, b: jnp.where(raise_mu, a, b), reg.increase(s), reg)
+            bp = backward_pass(problem, c.xs, c.us, d, reg, s.second_order, weight)
+            return reg, bp, tries + 1, weight
 
-        first = backward_pass(problem, c.xs, c.us, d, c.reg, s.second_order)
-        reg, bp = jax.lax.while_loop(bp_cond, bp_body, (c.reg, first))
+        not_yet = _Backward(c.k, c.K, jnp.zeros(()), jnp.zeros(()), jnp.array(False))
+        init_bp = (c.reg, not_yet, jnp.array(0), jnp.array(1.0))
+        reg, bp, _, newton = jax.lax.while_loop(bp_cond, bp_body, init_bp)
+
+        # Already optimal when the model predicts no meaningful decrease: stop here rather
+        # than reject rounding-size steps until mu blows up.
+        scale = s.tolerance * jnp.maximum(1.0, jnp.abs(c.cost))
+        at_optimum = bp.ok & (-(bp.dV1 + bp.dV2) <= scale)
 
         # Forward pass with backtracking on alpha.
         def ls_cond(carry):
             i, accepted, *_ = carry
-            return (i < s.line_search_steps) & ~accepted & bp.ok
+            return (i < s.line_search_steps) & ~accepted & bp.ok & ~at_optimum
 
         def ls_body(carry):
             i, _, _, _, _, _ = carry
@@ -307,11 +338,11 @@ def solve(
         )
         accepted = accepted & bp.ok
         improvement = c.cost - cost_new
-        converged = accepted & (improvement <= s.tolerance * jnp.maximum(1.0, jnp.abs(c.cost)))
+        converged = at_optimum | (accepted & (improvement <= scale))
         new_reg = jax.tree.map(
-            lambda a, b: jnp.where(accepted, a, b), reg.decrease(s), reg.increase(s)
+            lambda a, b: jnp.where(accepted | at_optimum, a, b), reg.decrease(s), reg.increase(s)
         )
-        failed = ~accepted & new_reg.exhausted(s)
+        failed = ~accepted & ~at_optimum & new_reg.exhausted(s)
         status = jnp.select(
             [converged, failed & ~bp.ok, failed, c.iteration + 1 >= s.max_iterations],
             [
@@ -331,6 +362,7 @@ def solve(
             mu2=h.mu2.at[i].set(reg.mu2),
             expected_decrease=h.expected_decrease.at[i].set(expected),
             actual_decrease=h.actual_decrease.at[i].set(jnp.where(accepted, improvement, 0.0)),
+            newton=h.newton.at[i].set(newton if s.second_order else 0.0),
         )
         keep = lambda new, old: jnp.where(accepted, new, old)  # noqa: E731
         return _Loop(

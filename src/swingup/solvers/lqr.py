@@ -29,6 +29,8 @@ Example
 
 from __future__ import annotations
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 
@@ -47,6 +49,7 @@ def _per_knot(name: str, a: jax.Array, horizon: int) -> jax.Array:
     )
 
 
+@partial(jax.jit, static_argnames="horizon")
 def lqr_gains(
     A: jax.Array,
     B: jax.Array,
@@ -60,7 +63,8 @@ def lqr_gains(
     Shapes: ``A`` (n, n) or (H, n, n), ``B`` (n, m) or (H, n, m), ``Q`` (n, n) or
     (H, n, n), ``R`` (m, m) or (H, m, m), ``QN`` (n, n).  Returns ``K`` (H, m, n), the gains
     of the optimal policy ``u_k = -K_k x_k``, and ``P`` (H+1, n, n), the cost-to-go matrices
-    with ``P[H] = QN``.  Uses linear solves, never an explicit inverse.
+    with ``P[H] = QN``.  Uses linear solves, never an explicit inverse.  Jitted, with
+    ``horizon`` static.
     """
     A = _per_knot("A", A, horizon)
     B = _per_knot("B", B, horizon)
@@ -80,11 +84,13 @@ def lqr_gains(
     return K, jnp.concatenate([P, QN[None]])
 
 
+@jax.jit
 def riccati_cost(P: jax.Array, x0: jax.Array) -> jax.Array:
     """Optimal cost ``J* = x0^T P_0 x0`` from the ``P`` (H+1, n, n) of ``lqr_gains``."""
     return x0 @ P[0] @ x0
 
 
+@jax.jit
 def lqr_rollout(A: jax.Array, B: jax.Array, K: jax.Array, x0: jax.Array):
     """States ``xs`` (H+1, n) and controls ``us`` (H, m) of the policy ``u_k = -K_k x_k``."""
     horizon = K.shape[0]

@@ -107,9 +107,7 @@ class CartDoublePendulum:
         d1, d2, d3, d4, d5, d6, _, _ = self._coefficients()
         th1, th2 = x[2], x[4]
         c1, c2, c12 = jnp.cos(th1), jnp.cos(th2), jnp.cos(th1 - th2)
-        return jnp.array(
-            [[d1, d2 * c1, d3 * c2], [d2 * c1, d4, d5 * c12], [d3 * c2, d5 * c12, d6]]
-        )
+        return jnp.array([[d1, d2 * c1, d3 * c2], [d2 * c1, d4, d5 * c12], [d3 * c2, d5 * c12, d6]])
 
     def ode(self, x: jax.Array, u) -> jax.Array:
         """Continuous dynamics x_dot = f(x, u); ``x`` (6,), ``u`` (1,) or scalar -> (6,).

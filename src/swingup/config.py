@@ -1,0 +1,244 @@
+"""Run configuration: plain dataclasses, loadable from TOML, overridable by dotted keys.
+
+A ``Config`` is pure data (it holds no JAX objects); ``swingup.experiments.build`` turns it
+into a model, a plant and a controller.  Every field can be set from a TOML file whose
+tables mirror the sections (``[model]``, ``[plant]``, ``[cost]``, ``[ddp]``, ``[mppi]``)
+or from the command line as ``--set section.key=value``.  Unknown keys are errors.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from swingup.errors import ConfigError
+
+CONTROLLERS = ("ddp", "ilqr", "mppi")
+HANGING = (0.0, 0.0, math.pi, 0.0, math.pi, 0.0)
+
+
+@dataclass
+class ModelConfig:
+    """The controller's internal model: physical parameters and discretisation."""
+
+    m0: float = 1.0
+    m1: float = 0.1
+    m2: float = 0.1
+    L1: float = 0.5
+    L2: float = 0.5
+    g: float = 9.81
+    gravity_typo: bool = False
+    integrator: str = "rk4"
+    substeps: int = 1
+
+
+@dataclass
+class PlantConfig:
+    """The simulated plant: same physical parameters as the model, its own integrator."""
+
+    integrator: str = "rk4"
+    substeps: int = 1
+
+
+@dataclass
+class CostConfig:
+    """Tracking cost weights (see ``swingup.costs``)."""
+
+    Q: list[float] = field(default_factory=lambda: [50.0, 200.0, 1000.0, 130.0, 1000.0, 130.0])
+    R: float = 0.3
+    terminal_scale: float = 10.0
+    target: list[float] = field(default_factory=lambda: [0.0] * 6)
+    angle_cos: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    cart_wall: float = 0.0
+    cart_limit: float = 1.0
+
+
+@dataclass
+class DDPConfig:
+    """DDP / iLQR solver and warm-start settings (see ``swingup.solvers.ddp``)."""
+
+    max_iterations: int = 50
+    tolerance: float = 1e-6
+    line_search_factor: float = 0.5
+    line_search_steps: int = 10
+    accept_ratio: float = 1e-4
+    mu_min: float = 1e-6
+    mu_max: float = 1e10
+    mu_factor: float = 2.0
+    warm_start: str = "shift"
+    init_scale: float = 1.0
+
+
+@dataclass
+class MPPIConfig:
+    """MPPI sampling settings (see ``swingup.solvers.mppi``); ``horizon`` 0 = shared."""
+
+    samples: int = 100
+    sigma: float = 80.0
+    temperature: float = 0.1
+    iterations: int = 1
+    keep_nominal: bool = False
+    relative_temperature: bool = False
+    noise_smoothing: float = 0.0
+    sigma_decay: float = 1.0
+    horizon: int = 0
+
+
+@dataclass
+class Config:
+    """Everything a closed-loop run needs."""
+
+    preset: str = "custom"
+    controller: str = "ddp"
+    dt: float = 0.05
+    horizon: int = 10
+    u_max: float = math.inf
+    steps: int = 200
+    seed: int = 0
+    x0: list[float] = field(default_factory=lambda: list(HANGING))
+    model: ModelConfig = field(default_factory=ModelConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    cost: CostConfig = field(default_factory=CostConfig)
+    ddp: DDPConfig = field(default_factory=DDPConfig)
+    mppi: MPPIConfig = field(default_factory=MPPIConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict (inf written as the string "inf")."""
+        return _jsonable(dataclasses.asdict(self))
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float) and math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return value
+
+
+def _coerce(name: str, current: Any, value: Any) -> Any:
+    """Convert ``value`` (from TOML, JSON or a CLI string) to the type of ``current``."""
+    try:
+        if isinstance(current, bool):
+            if isinstance(value, str):
+                if value.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError
+                return value.lower() in ("true", "1")
+            return bool(value)
+        if isinstance(current, int):
+            if isinstance(value, float) and not value.is_integer():
+                raise ValueError
+            return int(value)
+        if isinstance(current, float):
+            return float(value)
+        if isinstance(current, list):
+            items = value.split(",") if isinstance(value, str) else list(value)
+            items = [float(v) for v in items]
+            if len(items) != len(current):
+                raise ConfigError(
+                    f"{name} needs {len(current)} comma-separated numbers, got {len(items)}"
+                )
+            return items
+        if isinstance(current, str):
+            return str(value)
+    except (TypeError, ValueError):
+        kind = type(current).__name__
+        raise ConfigError(f"{name} must be a {kind}, got {value!r}") from None
+    raise ConfigError(f"{name} cannot be set")  # pragma: no cover - sections handled above
+
+
+def apply_overrides(config: Config, overrides: dict[str, Any], prefix: str = "") -> Config:
+    """Return a copy of ``config`` with dotted-key or nested-dict ``overrides`` applied."""
+    config = dataclasses.replace(config)
+    for key, value in overrides.items():
+        section, _, rest = key.partition(".")
+        path = prefix + section
+        names = {f.name for f in dataclasses.fields(config)}
+        if section not in names:
+            raise ConfigError(
+                f"unknown config key {path!r}; valid keys: {', '.join(sorted(names))}"
+            )
+        current = getattr(config, section)
+        if dataclasses.is_dataclass(current):
+            sub = {rest: value} if rest else value
+            if not isinstance(sub, dict):
+                raise ConfigError(
+                    f"{path} is a section; set one of its keys, e.g. {path}.KEY=VALUE"
+                )
+            setattr(config, section, apply_overrides(current, sub, prefix=path + "."))
+        elif rest:
+            raise ConfigError(f"unknown config key {path + '.' + rest!r}: {path} has no sub-keys")
+        else:
+            setattr(config, section, _coerce(path, current, value))
+    return config
+
+
+def parse_assignment(text: str) -> tuple[str, str]:
+    """Split a ``key=value`` command-line assignment."""
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise ConfigError(f"--set expects KEY=VALUE (e.g. ddp.max_iterations=20), got {text!r}")
+    return key.strip(), value.strip()
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Read a TOML config file into a nested dict, with a clear error if unreadable."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"config file {str(path)!r} does not exist") from None
+    except OSError as err:
+        raise ConfigError(f"cannot read config file {str(path)!r}: {err.strerror}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"config file {str(path)!r} is not valid TOML: {err}") from None
+
+
+def validate(config: Config) -> Config:
+    """Check the values a run depends on; raise ConfigError naming the bad one."""
+    if config.controller not in CONTROLLERS:
+        raise ConfigError(
+            f"unknown controller {config.controller!r}; choose one of {', '.join(CONTROLLERS)}"
+        )
+    positive = {
+        "dt": config.dt,
+        "u_max": config.u_max,
+        "mppi.sigma": config.mppi.sigma,
+        "mppi.temperature": config.mppi.temperature,
+        "cost.terminal_scale": config.cost.terminal_scale + 1.0,  # zero allowed
+    }
+    for name in ("m0", "m1", "m2", "L1", "L2", "g"):
+        positive[f"model.{name}"] = getattr(config.model, name)
+    for name, value in positive.items():
+        if math.isnan(value) or value <= 0:
+            raise ConfigError(f"{name} must be positive, got {value}")
+    counts = {
+        "horizon": config.horizon,
+        "steps": config.steps,
+        "mppi.samples": config.mppi.samples,
+        "mppi.iterations": config.mppi.iterations,
+        "model.substeps": config.model.substeps,
+        "plant.substeps": config.plant.substeps,
+        "ddp.line_search_steps": config.ddp.line_search_steps,
+    }
+    for name, value in counts.items():
+        if value < 1:
+            raise ConfigError(f"{name} must be a positive integer, got {value}")
+    if config.mppi.horizon < 0 or config.ddp.max_iterations < 0:
+        raise ConfigError("mppi.horizon and ddp.max_iterations must be >= 0")
+    if config.ddp.warm_start not in ("shift", "random"):
+        raise ConfigError(
+            f"ddp.warm_start must be 'shift' or 'random', got {config.ddp.warm_start!r}"
+        )
+    if any(not math.isfinite(v) for v in config.x0):
+        raise ConfigError(f"x0 must be 6 finite numbers, got {config.x0}")
+    if any(v < 0 for v in [*config.cost.Q, config.cost.R]):
+        raise ConfigError("cost weights Q and R must be non-negative")
+    if not 0.0 <= config.mppi.noise_smoothing < 1.0:
+        raise ConfigError("mppi.noise_smoothing must be in [0, 1)")
+    return config

@@ -1,0 +1,68 @@
+"""Shared fixtures: float64 JAX on the CPU, the two parameter sets and the paper's cost.
+
+Importing ``swingup`` enables ``jax_enable_x64``; every test runs in float64.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import settings
+
+import swingup  # noqa: F401  (enables float64)
+from swingup import CartDoublePendulum
+
+assert jax.config.jax_enable_x64, "swingup must enable float64 on import"
+
+settings.register_profile("swingup", deadline=None, max_examples=100, derandomize=True)
+settings.load_profile("swingup")
+
+#: The authors' parameters (PAPER.md) are the class defaults.
+DEFAULT_PARAMS = dict(m0=1.0, m1=0.1, m2=0.1, L1=0.5, L2=0.5, g=9.81)
+#: The heavier set attributed to Bogdanov (2004).
+HEAVY_PARAMS = dict(m0=1.5, m1=0.5, m2=0.75, L1=0.5, L2=0.75, g=9.81)
+#: Running-cost weights of the authors' code: Q = diag(50, 200, 1000, 130, 1000, 130), R = 0.3.
+PAPER_Q = (50.0, 200.0, 1000.0, 130.0, 1000.0, 130.0)
+PAPER_R = 0.3
+HANGING = (0.0, 0.0, np.pi, 0.0, np.pi, 0.0)
+
+
+@pytest.fixture(scope="session")
+def default_model() -> CartDoublePendulum:
+    return CartDoublePendulum()
+
+
+@pytest.fixture(scope="session")
+def heavy_model() -> CartDoublePendulum:
+    return CartDoublePendulum(**HEAVY_PARAMS)
+
+
+@pytest.fixture(scope="session", params=["default", "heavy"])
+def model(request) -> CartDoublePendulum:
+    """Both parameter sets, for tests that must hold for each."""
+    return CartDoublePendulum(**(DEFAULT_PARAMS if request.param == "default" else HEAVY_PARAMS))
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A fresh, seeded generator per test (tests do not depend on their order)."""
+    return np.random.default_rng(20240601)
+
+
+@pytest.fixture(scope="session")
+def x_hanging() -> jax.Array:
+    return jnp.array(HANGING)
+
+
+def random_states(rng: np.random.Generator, count: int) -> np.ndarray:
+    """States spread over the whole circle for the angles and moderate rates and forces."""
+    x = np.empty((count, 6))
+    x[:, 0] = rng.uniform(-2.0, 2.0, count)
+    x[:, 1] = rng.uniform(-3.0, 3.0, count)
+    x[:, 2] = rng.uniform(-np.pi, np.pi, count)
+    x[:, 3] = rng.uniform(-8.0, 8.0, count)
+    x[:, 4] = rng.uniform(-np.pi, np.pi, count)
+    x[:, 5] = rng.uniform(-8.0, 8.0, count)
+    return x

@@ -1,0 +1,418 @@
+"""DDP / iLQR: the Riccati reference, monotone descent, limits, statuses, jit/vmap.
+
+Compiles dominate the run time (a cart-pendulum DDP solve compiles in seconds and runs in
+milliseconds), so the tests share a few compiled solvers: ``solve`` below is jitted once
+and every call with the same problem structure and the same static settings
+(``max_iterations``, ``second_order``, ``line_search_steps``) reuses its compile.  Weights,
+``u_max``, ``tolerance`` and the initial state are traced data.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from conftest import HANGING, PAPER_Q, PAPER_R
+
+from swingup import CartDoublePendulum, ConfigError, Discretization
+from swingup.costs import TrackingCost
+from swingup.problem import Problem
+from swingup.solvers import ddp
+from swingup.solvers.lqr import lqr_gains, lqr_rollout, riccati_cost
+
+Status = ddp.Status
+solve = jax.jit(ddp.solve)
+# Problem.rollout / total_cost run a scan: called eagerly they compile on every call.
+rollout = jax.jit(lambda problem, x0, us: problem.rollout(x0, us))
+total_cost = jax.jit(lambda problem, xs, us: problem.total_cost(xs, us))
+
+ILQR = ddp.DDPSettings(max_iterations=50, second_order=False)
+DDP = ddp.DDPSettings(max_iterations=50, second_order=True)
+ORDERS = pytest.mark.parametrize("second_order", [False, True], ids=["ilqr", "ddp"])
+
+
+def settings_for(second_order: bool, **data) -> ddp.DDPSettings:
+    """Settings with the shared static fields (so the compile is reused) and traced data."""
+    return ddp.DDPSettings(max_iterations=50, second_order=second_order, **data)
+
+
+def assert_consistent(problem: Problem, x0, sol: ddp.Solution) -> None:
+    """A returned plan is finite, feasible and self-consistent unless the solve DIVERGED."""
+    assert int(sol.status) != Status.RUNNING
+    if int(sol.status) == Status.DIVERGED:
+        return
+    for name in ("xs", "us", "k", "K", "cost"):
+        assert np.all(np.isfinite(np.asarray(getattr(sol, name)))), name
+    np.testing.assert_allclose(sol.xs, rollout(problem, x0, sol.us), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(sol.cost, total_cost(problem, sol.xs, sol.us), rtol=1e-12)
+    np.testing.assert_array_equal(problem.clip(sol.us), sol.us)  # inside the box
+    iterations = int(sol.iterations)
+    history = np.asarray(sol.history.cost)
+    assert np.all(np.isfinite(history[:iterations])) and np.all(np.isnan(history[iterations:]))
+    if iterations:
+        assert history[iterations - 1] == pytest.approx(float(sol.cost), rel=1e-14)
+
+
+# ---- a linear system with a quadratic cost: the LQR reference ------------------------------
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class LinearSystem:
+    """x_{k+1} = A x_k + B u_k; a discrete ``dynamics`` object for ``Problem``."""
+
+    A: jax.Array
+    B: jax.Array
+
+    @property
+    def state_dim(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def control_dim(self) -> int:
+        return self.B.shape[1]
+
+    def step(self, x, u):
+        return self.A @ x + self.B @ u
+
+
+N_LIN, M_LIN, H_LIN = 4, 2, 15
+
+
+def linear_case(seed: int):
+    """A random, mildly unstable system and diagonal weights; the cost is
+    sum x^T Q x + u^T R u + terminal_scale x_H^T Q x_H, exactly what TrackingCost computes."""
+    rng = np.random.default_rng(seed)
+    A = np.eye(N_LIN) + 0.1 * rng.standard_normal((N_LIN, N_LIN))
+    B = rng.standard_normal((N_LIN, M_LIN))
+    Q = rng.uniform(0.5, 2.0, N_LIN)
+    R = rng.uniform(0.5, 2.0, M_LIN)
+    terminal_scale = 3.0
+    x0 = jnp.asarray(rng.standard_normal(N_LIN))
+    cost = TrackingCost(Q=Q, R=R, terminal_scale=terminal_scale, angle_indices=())
+    problem = Problem(LinearSystem(jnp.asarray(A), jnp.asarray(B)), cost, H_LIN)
+    K, P = lqr_gains(A, B, np.diag(Q), np.diag(R), terminal_scale * np.diag(Q), H_LIN)
+    return problem, x0, K, P
+
+
+def batch_least_squares(A, B, Q, R, QN, x0):
+    """Optimal controls by stacking the whole horizon into one unconstrained QP:
+    x = S_x x0 + S_u U,  J = x^T Qbar x + U^T Rbar U,  U* = -(S_u^T Qbar S_u + Rbar)^-1
+    S_u^T Qbar S_x x0.  ``A``, ``B``, ``Q``, ``R`` are stacks of one matrix per knot."""
+    H, n, m = B.shape
+    S_x = np.zeros(((H + 1) * n, n))
+    S_u = np.zeros(((H + 1) * n, H * m))
+    S_x[:n] = np.eye(n)
+    for k in range(H):
+        rows, prev = slice((k + 1) * n, (k + 2) * n), slice(k * n, (k + 1) * n)
+        S_x[rows] = A[k] @ S_x[prev]
+        S_u[rows] = A[k] @ S_u[prev]
+        S_u[rows, k * m : (k + 1) * m] = B[k]
+    Q_bar = np.zeros(((H + 1) * n, (H + 1) * n))
+    for k in range(H):
+        Q_bar[k * n : (k + 1) * n, k * n : (k + 1) * n] = Q[k]
+    Q_bar[H * n :, H * n :] = QN
+    R_bar = np.zeros((H * m, H * m))
+    for k in range(H):
+        R_bar[k * m : (k + 1) * m, k * m : (k + 1) * m] = R[k]
+    U = -np.linalg.solve(S_u.T @ Q_bar @ S_u + R_bar, S_u.T @ Q_bar @ S_x @ x0)
+    xs = (S_x @ x0 + S_u @ U).reshape(H + 1, n)
+    cost = xs.ravel() @ Q_bar @ xs.ravel() + U @ R_bar @ U
+    return U.reshape(H, m), cost
+
+
+def test_lqr_shapes_and_terminal_condition():
+    K, P = lqr_gains(np.eye(3), np.ones((3, 1)), np.eye(3), np.eye(1), 5 * np.eye(3), horizon=7)
+    assert K.shape == (7, 1, 3) and P.shape == (8, 3, 3)
+    np.testing.assert_array_equal(P[-1], 5 * np.eye(3))
+    for P_k in np.asarray(P):
+        np.testing.assert_allclose(P_k, P_k.T, atol=1e-14)
+        assert np.linalg.eigvalsh(P_k).min() > 0
+
+
+@pytest.mark.parametrize("time_varying", [False, True], ids=["constant", "time-varying"])
+def test_lqr_matches_batch_least_squares(time_varying, rng):
+    n, m, H = 3, 2, 12
+    if time_varying:
+        A = np.eye(n) + 0.2 * rng.standard_normal((H, n, n))
+        B = rng.standard_normal((H, n, m))
+        Q = np.stack([np.diag(rng.uniform(0.1, 2.0, n)) for _ in range(H)])
+        R = np.stack([np.diag(rng.uniform(0.1, 2.0, m)) for _ in range(H)])
+    else:
+        A1 = np.eye(n) + 0.2 * rng.standard_normal((n, n))
+        B1 = rng.standard_normal((n, m))
+        L = rng.standard_normal((n, n))
+        Q1, R1 = L @ L.T + 0.1 * np.eye(n), np.array([[1.0, 0.3], [0.3, 0.5]])  # full matrices
+        A, B, Q, R = (np.broadcast_to(a, (H, *a.shape)) for a in (A1, B1, Q1, R1))
+    QN = 4.0 * np.eye(n)
+    x0 = rng.standard_normal(n)
+    args = (A, B, Q, R) if time_varying else (A[0], B[0], Q[0], R[0])
+    K, P = lqr_gains(*args, QN, horizon=H)
+    xs, us = lqr_rollout(args[0], args[1], K, x0)
+    U_ref, cost_ref = batch_least_squares(A, B, Q, R, QN, x0)
+    np.testing.assert_allclose(us, U_ref, rtol=1e-9, atol=1e-10)
+    assert float(riccati_cost(P, jnp.asarray(x0))) == pytest.approx(cost_ref, rel=1e-10)
+    # the cost-to-go is the cost of the rollout it predicts
+    rollout_cost = sum(xs[k] @ Q[k] @ xs[k] + us[k] @ R[k] @ us[k] for k in range(H))
+    rollout_cost += xs[H] @ QN @ xs[H]
+    assert float(rollout_cost) == pytest.approx(cost_ref, rel=1e-10)
+
+
+def test_lqr_rejects_bad_shapes():
+    with pytest.raises(ConfigError, match="A"):
+        lqr_gains(np.ones((5, 2, 2)), np.ones((2, 1)), np.eye(2), np.eye(1), np.eye(2), horizon=4)
+
+
+def test_lqr_reference_agrees_with_tracking_cost():
+    problem, x0, K, P = linear_case(0)
+    xs, us = lqr_rollout(problem.dynamics.A, problem.dynamics.B, K, x0)
+    assert float(total_cost(problem, xs, us)) == pytest.approx(
+        float(riccati_cost(P, x0)), rel=1e-12
+    )
+
+
+@ORDERS
+@pytest.mark.parametrize("seed", [0, 1])
+def test_ddp_on_linear_quadratic_problem_is_riccati(seed, second_order):
+    """One Newton step solves an LQ problem exactly; the second iteration only confirms."""
+    problem, x0, K, P = linear_case(seed)
+    xs_ref, us_ref = lqr_rollout(problem.dynamics.A, problem.dynamics.B, K, x0)
+    sol = solve(problem, x0, jnp.zeros((H_LIN, M_LIN)), settings_for(second_order))
+    assert_consistent(problem, x0, sol)
+    optimum = float(riccati_cost(P, x0))
+    assert float(sol.history.cost[0]) == pytest.approx(optimum, rel=1e-12)  # after iteration 1
+    assert float(sol.history.step_size[0]) == 1.0
+    np.testing.assert_allclose(sol.us, us_ref, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(sol.xs, xs_ref, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(sol.K, -K, rtol=0, atol=1e-8)  # u = u_bar + K_ddp (x - x_bar)
+    assert int(sol.status) == Status.CONVERGED
+    assert int(sol.iterations) == 2
+
+
+@ORDERS
+def test_linear_problem_already_at_optimum_reports_converged(second_order):
+    """x0 = 0, u = 0 is the exact optimum: the expected and actual decreases are both 0.
+
+    The solver must say CONVERGED (and keep the unregularised Riccati gains), not reject
+    the zero step ten times while mu climbs to mu_max and then report LINE_SEARCH_FAILED."""
+    problem, _, K, _ = linear_case(0)
+    x0 = jnp.zeros(N_LIN)
+    sol = solve(problem, x0, jnp.zeros((H_LIN, M_LIN)), settings_for(second_order))
+    assert_consistent(problem, x0, sol)
+    assert Status(int(sol.status)) == Status.CONVERGED
+    assert int(sol.iterations) == 1
+    np.testing.assert_allclose(sol.K, -K, rtol=0, atol=1e-8)
+
+
+# ---- the cart double pendulum with the paper's settings ------------------------------------
+
+
+def cart_problem(integrator="semi_implicit_euler", horizon=10, u_max=float("inf"), Q=PAPER_Q):
+    """The paper's problem.  ``u_max`` defaults to inf rather than None: None is a different
+    pytree structure (one more compile); the None path is exercised where a compile is
+    paid anyway (``test_status_max_iterations_when_capped_at_one``)."""
+    dynamics = Discretization(CartDoublePendulum(), dt=0.05, integrator=integrator)
+    cost = TrackingCost(Q=jnp.asarray(Q), R=PAPER_R, terminal_scale=10.0)
+    return Problem(dynamics, cost, horizon, u_max)
+
+
+def random_guess(horizon: int, seed: int = 0) -> jax.Array:
+    """The authors' initial controls: uniform in [-1, 1]."""
+    return jnp.asarray(np.random.default_rng(seed).uniform(-1.0, 1.0, (horizon, 1)))
+
+
+X_HANG = jnp.asarray(HANGING)
+
+
+@pytest.mark.parametrize(
+    "integrator, horizon, second_order",
+    [
+        ("semi_implicit_euler", 10, False),
+        ("semi_implicit_euler", 10, True),
+        ("rk4", 40, False),
+        pytest.param("rk4", 40, True, marks=pytest.mark.slow),
+    ],
+    ids=["sie-h10-ilqr", "sie-h10-ddp", "rk4-h40-ilqr", "rk4-h40-ddp"],
+)
+def test_cost_never_increases_on_swing_up(integrator, horizon, second_order):
+    problem = cart_problem(integrator, horizon)
+    us0 = random_guess(horizon)
+    initial = float(total_cost(problem, rollout(problem, X_HANG, us0), us0))
+    sol = solve(problem, X_HANG, us0, settings_for(second_order))
+    assert_consistent(problem, X_HANG, sol)
+    history = np.asarray(sol.history.cost)[: int(sol.iterations)]
+    assert int(sol.iterations) >= 3
+    assert history[0] <= initial
+    assert np.all(np.diff(history) <= 0.0), history
+    accepted = np.asarray(sol.history.step_size)[: int(sol.iterations)] > 0
+    assert np.all(np.diff(history)[accepted[1:]] < 0)  # an accepted step strictly decreases
+    assert float(sol.cost) < 0.9 * initial
+
+
+def test_ddp_reaches_at_least_the_ilqr_cost_from_the_same_guess():
+    problem = cart_problem()
+    us0 = random_guess(10)
+    ilqr = solve(problem, X_HANG, us0, ILQR)
+    full = solve(problem, X_HANG, us0, DDP)
+    for sol in (ilqr, full):
+        assert_consistent(problem, X_HANG, sol)
+    assert float(full.cost) <= float(ilqr.cost) * (1.0 + 1e-9)
+
+
+def test_ddp_converges_faster_than_ilqr_near_the_optimum():
+    """Near a minimum DDP is Newton's method (quadratic convergence); iLQR is Gauss-Newton
+    (linear convergence on a problem whose residuals are not small)."""
+    problem = cart_problem()
+    tight = dict(tolerance=1e-14)
+    near = solve(problem, X_HANG, random_guess(10), settings_for(False, **tight))
+    near = solve(problem, X_HANG, near.us, settings_for(False, **tight))  # 100 iLQR iterations
+    start = near.us + 0.5 * jnp.asarray(np.random.default_rng(1).standard_normal((10, 1)))
+    ilqr = solve(problem, X_HANG, start, settings_for(False, tolerance=1e-12))
+    full = solve(problem, X_HANG, start, settings_for(True, tolerance=1e-12))
+    for sol in (ilqr, full):
+        assert_consistent(problem, X_HANG, sol)
+    assert Status(int(full.status)) == Status.CONVERGED
+    assert int(full.iterations) <= 10
+    assert int(full.iterations) <= int(ilqr.iterations)
+    assert float(full.cost) <= float(ilqr.cost) + 1e-9 * abs(float(ilqr.cost))
+    assert float(full.cost) <= float(near.cost) + 1e-9 * abs(float(near.cost))
+
+
+@ORDERS
+@pytest.mark.parametrize("u_max", [3.0, 10.0, 30.0])
+def test_control_limits_are_respected_and_beat_clipping(u_max, second_order):
+    free = cart_problem()
+    limited = cart_problem(u_max=u_max)
+    us0 = random_guess(10)
+    unconstrained = solve(free, X_HANG, us0, settings_for(second_order))
+    assert float(jnp.max(jnp.abs(unconstrained.us))) > u_max  # the limit matters
+    # start outside the box on purpose: the initial guess is projected onto it
+    sol = solve(limited, X_HANG, 100.0 * us0, settings_for(second_order))
+    assert_consistent(limited, X_HANG, sol)
+    assert np.all(np.abs(np.asarray(sol.us)) <= u_max)
+    assert np.any(np.abs(np.asarray(sol.us)) == u_max)  # and it is active
+    clipped = limited.clip(unconstrained.us)
+    clipped_cost = float(total_cost(limited, rollout(limited, X_HANG, clipped), clipped))
+    assert float(sol.cost) <= clipped_cost
+
+
+def test_status_converged_on_an_easy_problem():
+    problem, x0, _, _ = linear_case(0)
+    sol = solve(problem, x0, jnp.zeros((H_LIN, M_LIN)), ILQR)
+    assert Status(int(sol.status)) == Status.CONVERGED
+    assert Status(int(sol.status)).message.startswith("converged")
+
+
+def test_status_max_iterations_when_capped_at_one():
+    problem = cart_problem(u_max=None)  # also covers the "no limit" default
+    one = ddp.DDPSettings(max_iterations=1, second_order=False)
+    sol = solve(problem, X_HANG, random_guess(10), one)
+    assert Status(int(sol.status)) == Status.MAX_ITERATIONS
+    assert int(sol.iterations) == 1
+    assert sol.history.cost.shape == (1,)
+    assert_consistent(problem, X_HANG, sol)
+
+
+@pytest.mark.parametrize("where", ["x0", "us_init"])
+def test_status_diverged_when_the_initial_rollout_is_nan(where):
+    problem = cart_problem()
+    x0, us0 = X_HANG, random_guess(10)
+    if where == "x0":
+        x0 = x0.at[2].set(jnp.nan)
+    else:
+        us0 = us0.at[3, 0].set(jnp.nan)
+    sol = solve(problem, x0, us0, ILQR)
+    assert Status(int(sol.status)) == Status.DIVERGED
+    assert int(sol.iterations) == 0
+    assert np.all(np.isnan(np.asarray(sol.history.cost)))
+
+
+def test_cart_at_upright_equilibrium_reports_converged():
+    """Balancing at the target with zero controls is already optimal (an MPC warm start
+    at the goal): the solver must not end in LINE_SEARCH_FAILED with mu at its maximum."""
+    problem = cart_problem()
+    x0 = jnp.zeros(6)
+    sol = solve(problem, x0, jnp.zeros((10, 1)), ILQR)
+    assert_consistent(problem, x0, sol)
+    assert Status(int(sol.status)) == Status.CONVERGED
+    assert float(sol.cost) == 0.0
+    assert float(sol.regularization.mu1) <= ILQR.mu_max
+
+
+@pytest.fixture(scope="module")
+def batched_solver():
+    """jit(vmap over x0) of an iLQR solve, with a trace counter."""
+    traces = []
+
+    @jax.jit
+    def batched(problem, x0s, us0):
+        traces.append(1)
+        return jax.vmap(lambda x0: ddp.solve(problem, x0, us0, ILQR))(x0s)
+
+    return batched, traces
+
+
+X0_BATCH = jnp.array(
+    [HANGING, [0, 0, np.pi / 2, 0, np.pi / 2, 0], [0, 0, np.pi / 4, 0, np.pi / 4, 0]], dtype=float
+)
+
+
+def test_jit_vmap_over_initial_states(batched_solver):
+    batched, _ = batched_solver
+    problem = cart_problem()
+    us0 = random_guess(10)
+    out = batched(problem, X0_BATCH, us0)
+    assert out.us.shape == (3, 10, 1) and out.K.shape == (3, 10, 1, 6)
+    for i, x0 in enumerate(X0_BATCH):
+        single = solve(problem, x0, us0, ILQR)
+        assert int(out.status[i]) == int(single.status)
+        assert int(out.iterations[i]) == int(single.iterations)
+        np.testing.assert_allclose(out.us[i], single.us, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(out.cost[i], single.cost, rtol=1e-12)
+
+
+def test_new_cost_weights_do_not_recompile(batched_solver):
+    batched, traces = batched_solver
+    us0 = random_guess(10)
+    first = batched(cart_problem(), X0_BATCH, us0)
+    count = len(traces)
+    heavier = cart_problem(Q=tuple(2.0 * q for q in PAPER_Q))
+    second = batched(heavier, X0_BATCH, us0)
+    assert len(traces) == count
+    assert not np.allclose(first.cost, second.cost)
+
+
+def test_changing_the_control_limit_does_not_recompile(batched_solver):
+    """``u_max`` is traced data: switching between no limit (inf) and finite limits shares
+    one compile."""
+    batched, traces = batched_solver
+    us0 = random_guess(10)
+    first = batched(cart_problem(u_max=float("inf")), X0_BATCH, us0)
+    count = len(traces)
+    for u_max in (20.0, 5.0):
+        limited = batched(cart_problem(u_max=u_max), X0_BATCH, us0)
+        assert np.all(np.abs(np.asarray(limited.us)) <= u_max)
+        assert not np.allclose(first.cost, limited.cost)
+    assert len(traces) == count
+
+
+def test_regularization_schedule():
+    s = ddp.DDPSettings()
+    reg = ddp.Regularization.init()
+    up = reg.increase(s)
+    assert float(up.mu1) == s.mu_min and float(up.mu2) == s.mu_min
+    up2 = up.increase(s)
+    assert float(up2.mu1) > float(up.mu1) and float(up2.delta) > float(up.delta)
+    down = up2.decrease(s)
+    assert float(down.mu1) < float(up2.mu1) and float(down.delta) < 1.0
+    assert float(ddp.Regularization.init(1e-7, 1e-7).decrease(s).mu1) == 0.0  # below mu_min
+    assert not bool(up2.exhausted(s))
+    assert bool(ddp.Regularization.init(2e10, 0.0).exhausted(s))
+
+
+def test_every_status_has_a_message():
+    for status in Status:
+        assert isinstance(status.message, str) and status.message

@@ -1,0 +1,162 @@
+"""Integrators: derivatives against finite differences, convergence order, input checks."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from conftest import random_states
+
+from swingup import CartDoublePendulum, ConfigError, Discretization
+from swingup.systems import INTEGRATORS, euler, rk4, semi_implicit_euler
+
+METHODS = {"euler": euler, "semi_implicit_euler": semi_implicit_euler, "rk4": rk4}
+
+
+def test_registry_lists_the_three_integrators():
+    assert INTEGRATORS == METHODS
+
+
+def _central_difference(f, z, eps=1e-6):
+    """Jacobian of f at z by central differences, column by column."""
+    z = np.asarray(z, dtype=float)
+    columns = []
+    for j in range(z.size):
+        dz = np.zeros_like(z)
+        dz[j] = eps
+        columns.append((np.asarray(f(z + dz)) - np.asarray(f(z - dz))) / (2 * eps))
+    return np.stack(columns, axis=-1)
+
+
+STEPS = [
+    pytest.param(dict(integrator="euler", substeps=1), id="euler"),
+    pytest.param(dict(integrator="semi_implicit_euler", substeps=1), id="semi_implicit_euler"),
+    pytest.param(dict(integrator="rk4", substeps=1), id="rk4"),
+    pytest.param(dict(integrator="rk4", substeps=4), id="rk4-substeps4"),
+    pytest.param(dict(integrator="semi_implicit_euler", substeps=3), id="sie-substeps3"),
+]
+
+
+@pytest.mark.parametrize("config", STEPS)
+def test_step_jacobian_matches_central_differences(heavy_model, config, rng):
+    disc = Discretization(heavy_model, dt=0.05, **config)
+    n = disc.state_dim
+
+    def step_z(z):
+        return disc.step(z[:n], z[n:])
+
+    jac = jax.jit(jax.jacfwd(step_z))
+    step = jax.jit(step_z)
+    for x in random_states(rng, 3):
+        z = np.concatenate([x, rng.uniform(-5.0, 5.0, 1)])
+        fd = _central_difference(step, z)
+        np.testing.assert_allclose(jac(jnp.asarray(z)), fd, rtol=1e-6, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", sorted(METHODS))
+def test_bare_integrator_equals_discretization_with_one_substep(default_model, name, rng):
+    x = jnp.asarray(random_states(rng, 1)[0])
+    u = jnp.array([1.5])
+    disc = Discretization(default_model, dt=0.02, integrator=name)
+    np.testing.assert_array_equal(disc.step(x, u), METHODS[name](default_model, x, u, 0.02))
+
+
+def test_substeps_are_repeated_small_steps(default_model, rng):
+    x = jnp.asarray(random_states(rng, 1)[0])
+    u = jnp.array([-2.0])
+    z = x
+    for _ in range(5):
+        z = rk4(default_model, z, u, 0.01)
+    disc = Discretization(default_model, dt=0.05, integrator="rk4", substeps=5)
+    np.testing.assert_allclose(disc.step(x, u), z, rtol=1e-14, atol=1e-14)
+
+
+def test_semi_implicit_euler_updates_velocity_first(default_model, rng):
+    x = jnp.asarray(random_states(rng, 1)[0])
+    u, dt = jnp.array([3.0]), 0.05
+    a = default_model.ode(x, u)
+    v_next = x[1::2] + dt * a[1::2]
+    expected = np.empty(6)
+    expected[1::2] = v_next
+    expected[0::2] = x[0::2] + dt * v_next
+    np.testing.assert_allclose(semi_implicit_euler(default_model, x, u, dt), expected, rtol=1e-14)
+
+
+# ---- convergence order ------------------------------------------------------------------
+
+T_FINAL = 0.4
+X0_ORDER = jnp.array([0.1, -0.3, 2.8, 0.5, -2.9, -0.4])
+U_ORDER = jnp.array([4.0])
+
+
+def _integrate(method, model, x0, u, dt, steps):
+    return jax.lax.fori_loop(0, steps, lambda _, z: method(model, z, u, dt), x0)
+
+
+_integrate_jit = jax.jit(_integrate, static_argnums=0)
+
+
+@pytest.mark.parametrize(
+    "name, order, step_counts",
+    [
+        ("euler", 1.0, (40, 80, 160, 320)),
+        ("semi_implicit_euler", 1.0, (40, 80, 160, 320)),
+        ("rk4", 4.0, (20, 40, 80, 160)),
+    ],
+)
+def test_convergence_order(heavy_model, name, order, step_counts):
+    reference = _integrate_jit(rk4, heavy_model, X0_ORDER, U_ORDER, T_FINAL / 4000, 4000)
+    dts, errors = [], []
+    for steps in step_counts:
+        x_end = _integrate_jit(
+            METHODS[name], heavy_model, X0_ORDER, U_ORDER, T_FINAL / steps, steps
+        )
+        dts.append(T_FINAL / steps)
+        errors.append(float(jnp.linalg.norm(x_end - reference)))
+    slope = np.polyfit(np.log(dts), np.log(errors), 1)[0]
+    assert abs(slope - order) < 0.25, (slope, errors)
+    assert errors[-1] < errors[0]
+
+
+# ---- input checks ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("dt", [0.0, -0.01, float("nan"), float("inf")])
+def test_bad_dt_raises(default_model, dt):
+    with pytest.raises(ConfigError, match="dt"):
+        Discretization(default_model, dt=dt)
+
+
+@pytest.mark.parametrize("substeps", [0, -3, 2.5, "4"])
+def test_bad_substeps_raises(default_model, substeps):
+    with pytest.raises(ConfigError, match="substeps"):
+        Discretization(default_model, dt=0.05, substeps=substeps)
+
+
+def test_unknown_integrator_raises_and_lists_choices(default_model):
+    with pytest.raises(ConfigError, match="rk4"):
+        Discretization(default_model, dt=0.05, integrator="rk5")
+
+
+def test_dt_and_parameters_are_traced(default_model):
+    traces = []
+
+    @jax.jit
+    def f(disc, x, u):
+        traces.append(1)
+        return disc.step(x, u)
+
+    x, u = jnp.array([0.0, 0.0, 0.5, 0.0, -0.5, 0.0]), jnp.zeros(1)
+    a = f(Discretization(default_model, dt=0.05), x, u)
+    b = f(Discretization(CartDoublePendulum(m2=0.3), dt=0.01), x, u)
+    assert len(traces) == 1
+    np.testing.assert_allclose(b, rk4(CartDoublePendulum(m2=0.3), x, u, 0.01), rtol=1e-14)
+    assert not np.allclose(a, b)
+    f(Discretization(default_model, dt=0.05, substeps=2), x, u)  # static: retraces
+    assert len(traces) == 2
+
+
+def test_discretization_exposes_dimensions(default_model):
+    disc = Discretization(default_model)
+    assert (disc.state_dim, disc.control_dim) == (6, 1)
