@@ -24,5 +24,5 @@ _MESSAGES = {
     Status.MAX_ITERATIONS: "stopped at the iteration cap; raise max_iterations for a finer optimum",
     Status.LINE_SEARCH_FAILED: "line search found no decrease even at the largest regularisation",
     Status.BACKWARD_PASS_FAILED: "Q_uu stayed indefinite up to mu_max; check that R > 0",
-    Status.DIVERGED: "the rollout is not finite (NaN/inf state or controls); the last good plan is kept",
+    Status.DIVERGED: "the rollout is not finite (NaN/inf state or controls); last good plan kept",
 }
