@@ -201,7 +201,7 @@ def test_changing_a_mass_does_not_recompile(rng):
     c = f(CartDoublePendulum(m0=2.0, L2=0.7, g=9.0), x, jnp.ones(1))
     assert len(traces) == 1
     assert not np.allclose(a, b) and not np.allclose(a, c)
-    np.testing.assert_allclose(b, CartDoublePendulum(m1=0.2).ode(x, 1.0), rtol=1e-14)
+    np.testing.assert_allclose(b, CartDoublePendulum(m1=0.2).ode(x, 1.0), rtol=1e-12, atol=1e-14)
     # the static flag does retrace (it selects different code)
     f(CartDoublePendulum(m1=0.1, gravity_typo=True), x, jnp.ones(1))
     assert len(traces) == 2

@@ -18,6 +18,7 @@ from typing import Any
 from swingup.errors import ConfigError
 
 CONTROLLERS = ("ddp", "ilqr", "mppi")
+INTEGRATOR_NAMES = ("euler", "semi_implicit_euler", "rk4")
 HANGING = (0.0, 0.0, math.pi, 0.0, math.pi, 0.0)
 
 
@@ -146,9 +147,12 @@ def _coerce(name: str, current: Any, value: Any) -> Any:
             return items
         if isinstance(current, str):
             return str(value)
+    except ConfigError:
+        raise
     except (TypeError, ValueError):
-        kind = type(current).__name__
-        raise ConfigError(f"{name} must be a {kind}, got {value!r}") from None
+        kind = {"bool": "a bool", "int": "an integer", "float": "a number", "str": "a string"}
+        kind = kind.get(type(current).__name__, "a list of numbers")
+        raise ConfigError(f"{name} must be {kind}, got {value!r}") from None
     raise ConfigError(f"{name} cannot be set")  # pragma: no cover - sections handled above
 
 
@@ -210,7 +214,6 @@ def validate(config: Config) -> Config:
         "u_max": config.u_max,
         "mppi.sigma": config.mppi.sigma,
         "mppi.temperature": config.mppi.temperature,
-        "cost.terminal_scale": config.cost.terminal_scale + 1.0,  # zero allowed
     }
     for name in ("m0", "m1", "m2", "L1", "L2", "g"):
         positive[f"model.{name}"] = getattr(config.model, name)
@@ -229,6 +232,15 @@ def validate(config: Config) -> Config:
     for name, value in counts.items():
         if value < 1:
             raise ConfigError(f"{name} must be a positive integer, got {value}")
+    if not config.cost.terminal_scale >= 0:
+        raise ConfigError(f"cost.terminal_scale must be >= 0, got {config.cost.terminal_scale}")
+    for name in ("model.integrator", "plant.integrator"):
+        section, key = name.split(".")
+        value = getattr(getattr(config, section), key)
+        if value not in INTEGRATOR_NAMES:
+            raise ConfigError(
+                f"unknown {name} {value!r}; choose one of {', '.join(INTEGRATOR_NAMES)}"
+            )
     if config.mppi.horizon < 0 or config.ddp.max_iterations < 0:
         raise ConfigError("mppi.horizon and ddp.max_iterations must be >= 0")
     if config.ddp.warm_start not in ("shift", "random"):

@@ -8,6 +8,8 @@ An episode *reaches* the goal at the first step whose goal error is below the th
 
 from __future__ import annotations
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -18,12 +20,17 @@ GOAL_WEIGHTS = (0.0, 0.0, 1.0, 0.1, 1.0, 0.1)
 GOAL_THRESHOLD = 0.2
 
 
-def goal_error(x: jax.Array, target: jax.Array | None = None, angle_indices=(2, 4)) -> jax.Array:
-    """||W e|| for one state (n,) or a batch (..., n)."""
-    x = jnp.asarray(x)
-    target = jnp.zeros(x.shape[-1]) if target is None else jnp.asarray(target)
+@partial(jax.jit, static_argnames="angle_indices")
+def _goal_error(x, target, angle_indices):
     e = jnp.vectorize(lambda s: state_error(s, target, angle_indices), signature="(n)->(n)")(x)
     return jnp.linalg.norm(e * jnp.asarray(GOAL_WEIGHTS), axis=-1)
+
+
+def goal_error(x: jax.Array, target: jax.Array | None = None, angle_indices=(2, 4)) -> jax.Array:
+    """||W e|| for one state (n,) or a batch (..., n)."""
+    x = jnp.asarray(x, dtype=float)
+    target = jnp.zeros(x.shape[-1]) if target is None else jnp.asarray(target, dtype=float)
+    return _goal_error(x, target, tuple(angle_indices))
 
 
 def steps_to_goal(errors: np.ndarray, threshold: float = GOAL_THRESHOLD) -> int | None:

@@ -10,8 +10,9 @@ k+1 (paper eq. 10):
     Q_ux = l_ux + F_u^T V'_xx F_x + V'_x . F_ux
 
 The tensor terms ``V'_x . F_zz`` make this full second-order DDP; ``second_order=False``
-drops them (Gauss-Newton, i.e. iLQR, what the paper authors' code ran).  The tensor terms
-are never formed: ``V'_x . F_zz`` is the Hessian of the scalar ``z -> V'_x . F(z)``.
+drops them (Gauss-Newton, i.e. iLQR, what the paper authors' code ran).  The tensor F_zz
+(H, n, n+m, n+m) is computed for all knots at once by forward-over-forward autodiff,
+outside the sequential sweep, and contracted with V'_x inside it.
 
 Regularisation (paper eq. 12; schedule of Tassa, Erez & Todorov 2012): mu1 is added to
 V'_xx inside Q_uu and Q_ux, mu2 to Q_uu.  Both grow by the factor Delta when Q_uu is not
@@ -131,14 +132,18 @@ class _Derivatives(NamedTuple):
     l_ux: jax.Array  # (H, m, n)
     lN_x: jax.Array  # (n,)
     lN_xx: jax.Array  # (n, n)
+    f_zz: jax.Array | None  # (H, n, n+m, n+m) second derivatives of F (full DDP only)
 
 
 def _split(z: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
     return z[:n], z[n:]
 
 
-def linearize(problem: Problem, xs: jax.Array, us: jax.Array) -> _Derivatives:
-    """First derivatives of F and second-order expansions of the cost along (xs, us)."""
+def linearize(
+    problem: Problem, xs: jax.Array, us: jax.Array, second_order: bool = False
+) -> _Derivatives:
+    """Derivatives of F (first order; with ``second_order`` also the tensor F_zz) and
+    second-order expansions of the cost along (xs, us), all knots at once (``vmap``)."""
     n = problem.state_dim
 
     def step_z(z):
@@ -161,6 +166,7 @@ def linearize(problem: Problem, xs: jax.Array, us: jax.Array) -> _Derivatives:
         l_ux=l_zz[:, n:, :n],
         lN_x=jax.grad(problem.cost.terminal)(xs[-1]),
         lN_xx=jax.hessian(problem.cost.terminal)(xs[-1]),
+        f_zz=jax.vmap(jax.jacfwd(jax.jacfwd(step_z)))(zs) if second_order else None,
     )
 
 
@@ -189,15 +195,9 @@ def backward_pass(
     n, m = problem.state_dim, problem.control_dim
     eye_n, eye_m = jnp.eye(n), jnp.eye(m)
 
-    def tensor_term(x, u, V_x):
-        """V'_x . F_zz as the Hessian of the scalar z -> V'_x . F(z), shape (n+m, n+m)."""
-        return jax.hessian(lambda z: V_x @ problem.dynamics.step(*_split(z, n)))(
-            jnp.concatenate([x, u])
-        )
-
     def knot(carry, inputs):
         V_x, V_xx, dV1, dV2, ok = carry
-        x, u, f_x, f_u, l_x, l_u, l_xx, l_uu, l_ux = inputs
+        x, u, f_x, f_u, l_x, l_u, l_xx, l_uu, l_ux, f_zz = inputs
         V_xx_reg = V_xx + reg.mu1 * eye_n
         Q_x = l_x + f_x.T @ V_x
         Q_u = l_u + f_u.T @ V_x
@@ -207,7 +207,7 @@ def backward_pass(
         Q_uu_reg = l_uu + f_u.T @ V_xx_reg @ f_u + reg.mu2 * eye_m
         Q_ux_reg = l_ux + f_u.T @ V_xx_reg @ f_x
         if second_order:
-            T = tensor_weight * tensor_term(x, u, V_x)
+            T = tensor_weight * jnp.einsum("i,ijk->jk", V_x, f_zz)
             Q_xx = Q_xx + T[:n, :n]
             Q_uu = Q_uu + T[n:, n:]
             Q_ux = Q_ux + T[n:, :n]
@@ -225,7 +225,8 @@ def backward_pass(
         return carry, (k, K)
 
     init = (d.lN_x, d.lN_xx, jnp.zeros(()), jnp.zeros(()), jnp.array(True))
-    inputs = (xs[:-1], us, d.f_x, d.f_u, d.l_x, d.l_u, d.l_xx, d.l_uu, d.l_ux)
+    f_zz = d.f_zz if second_order else jnp.zeros((problem.horizon, 0))
+    inputs = (xs[:-1], us, d.f_x, d.f_u, d.l_x, d.l_u, d.l_xx, d.l_uu, d.l_ux, f_zz)
     (_, _, dV1, dV2, ok), (k, K) = jax.lax.scan(knot, init, inputs, reverse=True)
     return _Backward(k, K, dV1, dV2, ok)
 
@@ -267,9 +268,10 @@ def solve(
     """Run DDP (``settings.second_order``) or iLQR from the initial guess ``us_init`` (H, m).
 
     With ``xs_init`` (H+1, n) and ``K_init`` (H, m, n) -- a previous solution, shifted --
-    the first rollout follows the feedback policy u = us_init + K_init (x - xs_init)
-    instead of the open-loop controls.  On an unstable system this keeps a warm start
-    finite where an open-loop replay of the old controls over a long horizon diverges.
+    the first rollout also tries the feedback policy u = us_init + K_init (x - xs_init) and
+    starts from whichever of the two rollouts is finite and cheaper.  On an unstable
+    system the feedback rollout keeps a warm start finite where an open-loop replay of the
+    old controls over a long horizon diverges.
 
     Jit-compatible and ``vmap``-able; ``regularization`` carries mu1/mu2 between MPC
     solves (default: start at zero).
@@ -278,17 +280,20 @@ def solve(
     H, n, m = problem.horizon, problem.state_dim, problem.control_dim
     reg0 = Regularization.init() if regularization is None else regularization
     us0 = problem.clip(jnp.asarray(us_init, dtype=float).reshape(H, m))
-    if xs_init is None:
-        xs0 = problem.rollout(x0, us0)
-    else:
-        K0 = jnp.zeros((H, m, n)) if K_init is None else K_init
-        xs0, us0, _ = _forward(problem, x0, xs_init, us0, jnp.zeros((H, m)), K0, 0.0)
+    xs0 = problem.rollout(x0, us0)
     cost0 = problem.total_cost(xs0, us0)
+    if xs_init is not None:
+        K0 = jnp.zeros((H, m, n)) if K_init is None else K_init
+        xs_cl, us_cl, cost_cl = _forward(problem, x0, xs_init, us0, jnp.zeros((H, m)), K0, 0.0)
+        use_cl = jnp.isfinite(cost_cl) & ~(cost_cl > cost0)  # NaN-safe: prefer feedback
+        xs0 = jnp.where(use_cl, xs_cl, xs0)
+        us0 = jnp.where(use_cl, us_cl, us0)
+        cost0 = jnp.where(use_cl, cost_cl, cost0)
     finite0 = jnp.isfinite(cost0)
     alphas = s.line_search_factor ** jnp.arange(s.line_search_steps)
 
     def iterate(c: _Loop) -> _Loop:
-        d = linearize(problem, c.xs, c.us)
+        d = linearize(problem, c.xs, c.us, s.second_order)
 
         # Backward pass, raising the regularisation until Q_uu is positive definite.
         # Backward pass, raising the regularisation until Q_uu is positive definite.  In

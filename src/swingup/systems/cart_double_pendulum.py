@@ -53,6 +53,25 @@ def _check_positive(name: str, value) -> None:
         raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
 
 
+def _solve_spd3(D: jax.Array, b: jax.Array) -> jax.Array:
+    """Solve D y = b for a symmetric positive definite 3x3 D by an unrolled Cholesky
+    factorisation D = L L^T.  Same arithmetic as LAPACK's potrf/potrs, but as a dozen
+    scalar operations that XLA fuses, instead of a library call per (batched) solve."""
+    l11 = jnp.sqrt(D[0, 0])
+    l21 = D[1, 0] / l11
+    l31 = D[2, 0] / l11
+    l22 = jnp.sqrt(D[1, 1] - l21**2)
+    l32 = (D[2, 1] - l31 * l21) / l22
+    l33 = jnp.sqrt(D[2, 2] - l31**2 - l32**2)
+    z1 = b[0] / l11
+    z2 = (b[1] - l21 * z1) / l22
+    z3 = (b[2] - l31 * z1 - l32 * z2) / l33
+    y3 = z3 / l33
+    y2 = (z2 - l32 * y3) / l22
+    y1 = (z1 - l21 * y2 - l31 * y3) / l11
+    return jnp.array([y1, y2, y3])
+
+
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class CartDoublePendulum:
@@ -112,7 +131,7 @@ class CartDoublePendulum:
     def ode(self, x: jax.Array, u) -> jax.Array:
         """Continuous dynamics x_dot = f(x, u); ``x`` (6,), ``u`` (1,) or scalar -> (6,).
 
-        Solves D q_dd = H u - C q_d - G with a linear solve (D is SPD), never an inverse.
+        Solves D q_dd = H u - C q_d - G by Cholesky (D is SPD), never an explicit inverse.
         """
         x = jnp.asarray(x)
         force = jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,))[0]
@@ -124,7 +143,7 @@ class CartDoublePendulum:
         )
         gravity = jnp.array([0.0, -f1 * s1, -f2 * s2])
         rhs = jnp.array([force, 0.0, 0.0]) - coriolis - gravity
-        qdd = jnp.linalg.solve(self.mass_matrix(x), rhs)
+        qdd = _solve_spd3(self.mass_matrix(x), rhs)
         return jnp.array([x[1], qdd[0], x[3], qdd[1], x[5], qdd[2]])
 
     def energy(self, x: jax.Array) -> jax.Array:

@@ -1,0 +1,641 @@
+"""The ``swingup`` command line: closed-loop runs, open-loop plans and presets.
+
+    swingup run                                   # default preset, DDP, from hanging
+    swingup run --preset paper --controller mppi --steps 100
+    swingup run --x0=-0.1,0,3.1,0,3.1,0 --set ddp.max_iterations=10 --out runs/try
+    swingup plan --preset bogdanov --horizon 80
+    swingup presets                               # list; `swingup presets paper` prints one
+    swingup show-config --preset paper --set horizon=20 --format json
+
+A run's config is resolved in this order, later winning: preset < ``--config`` TOML file <
+``--set KEY=VALUE`` < dedicated flags (``--controller``, ``--x0``, ...).  Every input error
+prints one line ``error: ...`` on stderr and exits with code 2; Ctrl-C exits with 130.
+
+Compiled solvers are cached on disk (JAX's persistent compilation cache) in
+``$SWINGUP_CACHE_DIR`` (default ``~/.cache/swingup/jax``), which cuts the ~10 s start-up of
+a repeated run to ~2 s; ``SWINGUP_CACHE_DIR=`` (empty) turns it off.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from typer.core import TyperGroup
+
+from swingup.config import CONTROLLERS, Config, apply_overrides, load_toml, parse_assignment
+from swingup.config import validate as validate_config
+from swingup.errors import ConfigError
+from swingup.experiments.presets import PRESETS, get_preset
+
+_CLI_ERRORS: list[type[BaseException]] = []
+try:  # typer >= 0.2x vendors click; its exceptions derive from TyperException
+    from typer.exceptions import TyperException
+
+    _CLI_ERRORS.append(TyperException)
+except ImportError:  # pragma: no cover
+    pass
+try:  # older typer on top of click
+    from click.exceptions import ClickException
+
+    _CLI_ERRORS.append(ClickException)
+except ImportError:
+    pass
+
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+PRESET_SUMMARIES = {
+    "default": "our recommendation: 2 s horizon, 30 N limit, cos-angle cost, accurate plant",
+    "paper": "the paper authors' pendulum and settings exactly (semi-implicit Euler, H = 10)",
+    "bogdanov": "the heavier Bogdanov (2004) pendulum, RK4, otherwise as 'paper'",
+}
+
+
+class _OneLineErrors(TyperGroup):
+    """Report command-line usage errors as one ``error: ...`` line (exit 2), not a box."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        try:
+            rv = super().main(
+                args=args,
+                prog_name=prog_name,
+                complete_var=complete_var,
+                standalone_mode=False,
+                **extra,
+            )
+        except tuple(_CLI_ERRORS) as err:
+            message = err.format_message()
+            ctx = getattr(err, "ctx", None)
+            if ctx is not None:
+                message += f" (see '{ctx.command_path} --help')"
+            typer.echo(f"error: {_one_line(message)}", err=True)
+            code = getattr(err, "exit_code", EXIT_USAGE)
+            if not standalone_mode:
+                return code
+            sys.exit(code)
+        except (typer.Abort, EOFError):
+            typer.echo("aborted", err=True)
+            if not standalone_mode:
+                return 1
+            sys.exit(1)
+        if standalone_mode:
+            sys.exit(rv if isinstance(rv, int) else 0)
+        return rv
+
+
+app = typer.Typer(
+    name="swingup",
+    cls=_OneLineErrors,
+    help="Swing up a double pendulum on a cart with DDP, iLQR or MPPI (JAX).",
+    add_completion=False,
+    pretty_exceptions_show_locals=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        from swingup import __version__
+
+        typer.echo(f"swingup {__version__}")
+        raise typer.Exit()
+
+
+@app.callback(invoke_without_command=True)
+def _main(
+    ctx: typer.Context,
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+    ] = False,
+) -> None:
+    """Swing up a double pendulum on a cart with DDP, iLQR or MPPI (JAX)."""
+    if ctx.invoked_subcommand is None:
+        typer.echo(ctx.get_help())
+        raise typer.Exit()
+
+
+# --- errors --------------------------------------------------------------------------------
+
+
+def _one_line(message: str) -> str:
+    return " ".join(str(message).split())
+
+
+def _fail(message: str) -> None:
+    typer.echo(f"error: {_one_line(message)}", err=True)
+    raise typer.Exit(EXIT_USAGE)
+
+
+@contextmanager
+def _user_errors() -> Iterator[None]:
+    """ConfigError -> one line + exit 2; Ctrl-C -> one line + exit 130."""
+    try:
+        yield
+    except ConfigError as err:
+        _fail(str(err))
+    except KeyboardInterrupt:
+        typer.echo("interrupted: no complete results were written", err=True)
+        raise typer.Exit(EXIT_INTERRUPTED) from None
+
+
+# --- config resolution ---------------------------------------------------------------------
+
+
+def parse_numbers(text: str, name: str, count: int, labels: str = "") -> list[float]:
+    """``"a,b,c"`` -> floats, exactly ``count`` finite ones, else ConfigError."""
+    items = [s.strip() for s in text.split(",")]
+    hint = f" ({labels})" if labels else ""
+    try:
+        values = [float(s) for s in items]
+    except ValueError:
+        raise ConfigError(
+            f"{name} expects {count} comma-separated numbers{hint}, got {text!r}"
+        ) from None
+    if len(values) != count:
+        raise ConfigError(
+            f"{name} expects {count} comma-separated numbers{hint}, got {len(values)}: {text!r}"
+        )
+    if not all(math.isfinite(v) for v in values):
+        raise ConfigError(f"{name} values must be finite numbers, got {text!r}")
+    return values
+
+
+def resolve_config(
+    preset: str | None = None,
+    config_file: Path | None = None,
+    sets: list[str] | None = None,
+    flags: dict[str, Any] | None = None,
+) -> Config:
+    """preset < TOML file < ``--set`` < dedicated flags; validated.
+
+    Without ``--preset`` a TOML file's top-level ``preset = "NAME"`` picks the base preset
+    (else ``default``); an explicit ``--preset`` wins over it.
+    """
+    data: dict[str, Any] = {}
+    if config_file is not None:
+        data = dict(load_toml(config_file))
+    file_preset = data.pop("preset", None)
+    if file_preset is not None and not isinstance(file_preset, str):
+        raise ConfigError(f"config file {str(config_file)!r}: preset must be a string")
+    config = get_preset(preset or file_preset or "default")
+    if data:
+        try:
+            config = apply_overrides(config, data)
+        except ConfigError as err:
+            raise ConfigError(f"config file {str(config_file)!r}: {err}") from None
+    if sets:
+        assignments = dict(parse_assignment(s) for s in sets)
+        for key, value in assignments.items():
+            config = apply_overrides(config, {key: value})
+    overrides = {k: v for k, v in (flags or {}).items() if v is not None}
+    if overrides:
+        config = apply_overrides(config, overrides)
+    return validate_config(config)
+
+
+X0_LABELS = "p,p_dot,th1,th1_dot,th2,th2_dot in m, m/s, rad, rad/s"
+
+PresetOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--preset",
+        "-p",
+        help=f"Base settings: {', '.join(PRESETS)} (see `swingup presets`).",
+        show_default="default",
+    ),
+]
+ControllerOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--controller", "-c", help=f"One of {', '.join(CONTROLLERS)}.", show_default="preset's"
+    ),
+]
+X0Opt = Annotated[
+    str | None,
+    typer.Option(
+        "--x0",
+        help=f"Initial state {X0_LABELS}; write negatives as --x0=-0.1,0,3.1,0,3.1,0.",
+        show_default="hanging 0,0,pi,0,pi,0",
+    ),
+]
+StepsOpt = Annotated[int | None, typer.Option("--steps", "-n", help="Control steps to simulate.")]
+SeedOpt = Annotated[int | None, typer.Option("--seed", help="PRNG seed.")]
+HorizonOpt = Annotated[int | None, typer.Option("--horizon", "-H", help="MPC horizon (steps).")]
+UMaxOpt = Annotated[
+    float | None, typer.Option("--u-max", help="Force limit |u| <= u_max, in newtons.")
+]
+ConfigOpt = Annotated[
+    Path | None,
+    typer.Option("--config", help="TOML config file (see `swingup presets NAME` for the layout)."),
+]
+SetOpt = Annotated[
+    list[str] | None,
+    typer.Option("--set", "-s", help="Override one key, e.g. ddp.max_iterations=20 (repeatable)."),
+]
+OutOpt = Annotated[Path | None, typer.Option("--out", "-o", help="Output folder.")]
+
+
+def _x0(text: str | None) -> list[float] | None:
+    return None if text is None else parse_numbers(text, "--x0", 6, X0_LABELS)
+
+
+def _timestamp() -> str:
+    return time.strftime("%Y%m%d-%H%M%S")
+
+
+def _fresh_dir(base: Path) -> Path:
+    path, i = base, 1
+    while path.exists():
+        i += 1
+        path = base.with_name(f"{base.name}-{i}")
+    return path
+
+
+@contextmanager
+def _output_dir(out: Path | None, default: Path) -> Iterator[Path]:
+    """Create the output folder up front (fail fast) and yield it; if the body fails or is
+    interrupted, remove the folder again when it was created here and is still empty."""
+    from swingup.runner import prepare_output_dir
+
+    path = out if out is not None else _fresh_dir(default)
+    existed = path.exists()
+    path = prepare_output_dir(path)
+
+    try:
+        yield path
+    except BaseException:
+        if not existed:
+            try:
+                path.rmdir()  # only succeeds if still empty
+            except OSError:
+                pass
+        raise
+
+
+def _enable_compilation_cache() -> None:
+    """Point JAX's persistent compilation cache at $SWINGUP_CACHE_DIR (default
+    ~/.cache/swingup/jax) unless it is set to empty or JAX already has a cache dir."""
+    import jax
+
+    if jax.config.jax_compilation_cache_dir:
+        return
+    path = os.environ.get("SWINGUP_CACHE_DIR")
+    if path is None:
+        root = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+        path = str(Path(root) / "swingup" / "jax")
+    if not path.strip():
+        return
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", path)
+    except (OSError, ValueError):
+        pass  # no cache: only slower
+
+
+# --- output --------------------------------------------------------------------------------
+
+
+def _stderr_console():
+    from rich.console import Console
+
+    return Console(stderr=True)
+
+
+def _stdout_console():
+    from rich.console import Console
+
+    return Console()
+
+
+@contextmanager
+def _step_progress(total: int) -> Iterator[Callable[[int, int], None]]:
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        SpinnerColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    console = _stderr_console()
+    with Progress(
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+        disable=not console.is_terminal,
+    ) as bar:
+        task = bar.add_task("compiling the controller", total=total)
+
+        def update(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total, description="simulating")
+
+        yield update
+
+
+@contextmanager
+def _spinner(message: str) -> Iterator[None]:
+    console = _stderr_console()
+    if not console.is_terminal:
+        yield
+        return
+    with console.status(message):
+        yield
+
+
+def _fmt(value: Any, spec: str = ".3g", unit: str = "", scale: float = 1.0) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return f"{value * scale:{spec}}{unit}"
+
+
+def summary_rows(metrics: dict[str, Any]) -> list[tuple[str, str]]:
+    """(label, value) rows of the run summary table."""
+    m = metrics
+    dt = m.get("dt")
+    reached = m.get("steps_to_goal")
+    if reached is None:
+        goal = "not reached"
+    else:
+        goal = f"{reached}" + (f" ({reached * dt:.2f} s)" if dt else "")
+    return [
+        ("steps to goal (error < 0.2)", goal),
+        ("stayed at goal", "yes" if m.get("stayed_at_goal") else "no"),
+        ("final goal error", _fmt(m.get("final_goal_error"), ".3g")),
+        ("final cart position", _fmt(m.get("final_cart_position"), ".3f", " m")),
+        ("max |u|", _fmt(m.get("max_abs_u"), ".1f", " N")),
+        ("control effort (sum u^2 dt)", _fmt(m.get("control_effort"), ".1f", " N^2 s")),
+        ("median solve time", _fmt(m.get("solve_time_median_s"), ".3f", " ms", 1e3)),
+        ("first-5 mean solve time", _fmt(m.get("solve_time_first5_mean_s"), ".3f", " ms", 1e3)),
+        ("compile time", _fmt(m.get("compile_time_s"), ".2f", " s")),
+        ("median iterations", _fmt(m.get("iterations_median"), "g")),
+        ("fallback steps", str(m.get("fallback_steps", "-"))),
+    ]
+
+
+def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
+    from rich.table import Table
+
+    table = Table(show_header=False)
+    table.add_column(style="bold")
+    table.add_column(justify="right")
+    for label, value in rows:
+        table.add_row(label, value)
+    console = _stdout_console()
+    console.print(title, markup=False, highlight=False)
+    console.print(table)
+
+
+# --- commands ------------------------------------------------------------------------------
+
+
+@app.command()
+def run(
+    preset: PresetOpt = None,
+    controller: ControllerOpt = None,
+    x0: X0Opt = None,
+    steps: StepsOpt = None,
+    seed: SeedOpt = None,
+    horizon: HorizonOpt = None,
+    u_max: UMaxOpt = None,
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", "-o", help="Output folder.", show_default="runs/<preset>-<controller>-<time>"
+        ),
+    ] = None,
+) -> None:
+    """Simulate a closed-loop swing-up and save its results.
+
+    Writes metrics.json, trajectory.npz, config.json and states.png into the output folder
+    and prints a summary.  Config precedence: preset < --config < --set < flags.
+    """
+    with _user_errors():
+        cfg = resolve_config(
+            preset,
+            config,
+            set_,
+            dict(
+                controller=controller,
+                x0=_x0(x0),
+                steps=steps,
+                seed=seed,
+                horizon=horizon,
+                u_max=u_max,
+            ),
+        )
+        default = Path("runs") / f"{cfg.preset}-{cfg.controller}-{_timestamp()}"
+        with _output_dir(out, default) as out_dir:
+            _enable_compilation_cache()
+            from swingup.runner import run as run_config
+
+            t0 = time.perf_counter()
+            with _step_progress(cfg.steps) as progress:
+                result = run_config(cfg, progress)
+            wall = time.perf_counter() - t0
+            result.metrics["wall_time_s"] = wall
+            result.save(out_dir)
+        title = f"{cfg.preset} / {cfg.controller}: {cfg.steps} steps of {cfg.dt:g} s"
+        _print_table(title, summary_rows(result.metrics) + [("wall time", f"{wall:.1f} s")])
+        typer.echo(f"results: {out_dir}")
+
+
+@app.command()
+def plan(
+    preset: PresetOpt = None,
+    x0: X0Opt = None,
+    horizon: Annotated[
+        int | None,
+        typer.Option(
+            "--horizon",
+            "-H",
+            help="Planning horizon N (steps); the MPC seed keeps the config's own horizon.",
+            show_default="the config's horizon",
+        ),
+    ] = None,
+    q: Annotated[
+        str | None, typer.Option("--Q", help="State weights q1,...,q6 (diagonal of Q).")
+    ] = None,
+    r: Annotated[float | None, typer.Option("--R", help="Control weight R.")] = None,
+    terminal_scale: Annotated[
+        float | None, typer.Option("--terminal-scale", help="Terminal cost = scale * e^T Q e.")
+    ] = None,
+    u_max: UMaxOpt = None,
+    guesses: Annotated[
+        str,
+        typer.Option("--guesses", help="Initial guesses to try: any of zeros,random,mpc."),
+    ] = "zeros,random,mpc",
+    polish: Annotated[
+        bool, typer.Option("--polish/--no-polish", help="Refine the best plan with full DDP.")
+    ] = False,
+    max_iterations: Annotated[
+        int, typer.Option("--max-iterations", help="iLQR iteration cap per guess.")
+    ] = 500,
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", "-o", help="Output folder.", show_default="runs/plan-<preset>-<time>"
+        ),
+    ] = None,
+) -> None:
+    """Optimise an open-loop swing-up plan (multi-start iLQR).
+
+    Tries each initial guess, keeps the cheapest plan and writes plan.npz, plan.json,
+    config.json and plan.png.  The cost is the config's: sum e'Qe + R u^2 over N steps plus
+    terminal_scale * e'Qe at the end.
+    """
+    with _user_errors():
+        q_values = None if q is None else parse_numbers(q, "--Q", 6)
+        flags = {"cost.Q": q_values, "cost.R": r, "cost.terminal_scale": terminal_scale}
+        flags.update(x0=_x0(x0), u_max=u_max)
+        cfg = resolve_config(preset, config, set_, flags)
+        from swingup.planning import GUESSES
+
+        names = [g.strip() for g in guesses.split(",") if g.strip()]
+        unknown = [g for g in names if g not in GUESSES] or ([] if names else ["(none)"])
+        if unknown:
+            raise ConfigError(
+                f"--guesses: unknown initial guess {unknown[0]!r}; choose from {','.join(GUESSES)}"
+            )
+        if horizon is not None and horizon < 1:
+            raise ConfigError(f"--horizon must be a positive integer, got {horizon}")
+        if max_iterations < 1:
+            raise ConfigError(f"--max-iterations must be a positive integer, got {max_iterations}")
+        default = Path("runs") / f"plan-{cfg.preset}-{_timestamp()}"
+        with _output_dir(out, default) as out_dir:
+            _enable_compilation_cache()
+            from swingup.planning import plan as plan_config
+            from swingup.planning import save_plan
+
+            t0 = time.perf_counter()
+            with _spinner("planning (the first call compiles the solvers)"):
+                result = plan_config(
+                    cfg,
+                    horizon=horizon,
+                    guesses=names,
+                    polish=polish,
+                    max_iterations=max_iterations,
+                )
+            wall = time.perf_counter() - t0
+            result.details["wall_time_s"] = wall
+            save_plan(result, out_dir)
+        rows = [
+            (f"{name}{'  <- best' if name == result.initial_guess else ''}", f"{cost:.4f}")
+            for name, cost in result.candidates.items()
+        ]
+        _print_table(f"iLQR cost from each initial guess, N = {result.horizon}:", rows)
+        polished = ", polished with DDP" if result.polished else ""
+        typer.echo(
+            f"cost J = {result.cost:.4f} (initial guess: {result.initial_guess}{polished}; "
+            f"{result.iterations} iterations; {result.status.name}; {wall:.1f} s)"
+        )
+        typer.echo(f"results: {out_dir}")
+
+
+FormatOpt = Annotated[str, typer.Option("--format", "-f", help="toml or json.")]
+
+
+def _dump(config: Config, fmt: str) -> str:
+    if fmt == "json":
+        return json.dumps(config.to_dict(), indent=2)
+    if fmt == "toml":
+        return config_to_toml(config)
+    raise ConfigError(f"unknown format {fmt!r}; choose toml or json")
+
+
+@app.command()
+def presets(
+    name: Annotated[str | None, typer.Argument(help="Print this preset's full config.")] = None,
+    fmt: FormatOpt = "toml",
+) -> None:
+    """List the presets, or print one as a config file to copy and edit."""
+    with _user_errors():
+        if name is None:
+            width = max(map(len, PRESETS))
+            for key, factory in PRESETS.items():
+                doc = (factory.__doc__ or "").strip().splitlines()
+                summary = PRESET_SUMMARIES.get(key) or (doc[0] if doc else "")
+                typer.echo(f"{key:<{width}}  {summary}")
+            return
+        typer.echo(_dump(get_preset(name), fmt))
+
+
+@app.command("show-config")
+def show_config(
+    preset: PresetOpt = None,
+    controller: ControllerOpt = None,
+    x0: X0Opt = None,
+    steps: StepsOpt = None,
+    seed: SeedOpt = None,
+    horizon: HorizonOpt = None,
+    u_max: UMaxOpt = None,
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+    fmt: FormatOpt = "toml",
+) -> None:
+    """Print the resolved config (same options as `run`) as TOML or JSON."""
+    with _user_errors():
+        flags = dict(
+            controller=controller, x0=_x0(x0), steps=steps, seed=seed, horizon=horizon, u_max=u_max
+        )
+        typer.echo(_dump(resolve_config(preset, config, set_, flags), fmt))
+
+
+# --- TOML output ---------------------------------------------------------------------------
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")  # pragma: no cover
+
+
+def config_to_toml(config: Config) -> str:
+    """The config as a TOML document that ``--config`` reads back to the same config."""
+    data = dataclasses.asdict(config)
+    lines = [
+        f"# swingup config (preset {config.preset!r}); use it with: swingup run --config FILE",
+    ]
+    tables = {k: v for k, v in data.items() if isinstance(v, dict)}
+    for key, value in data.items():
+        if key not in tables:
+            lines.append(f"{key} = {_toml_value(value)}")
+    for section, values in tables.items():
+        lines.append("")
+        lines.append(f"[{section}]")
+        for key, value in values.items():
+            lines.append(f"{key} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,274 @@
+"""One closed-loop run from a ``Config``: build, simulate (timed), measure, save.
+
+    from swingup.experiments.presets import get_preset
+    from swingup.runner import run
+
+    result = run(get_preset("paper"))
+    result.metrics["steps_to_goal"], result.metrics["solve_time_median_s"]
+    result.save("runs/paper-ddp")          # metrics.json, trajectory.npz, config.json, states.png
+
+The run uses ``simulate_timed``: the controller step is compiled (and timed) once, then
+each step is timed after ``block_until_ready``, so ``solve_time`` holds per-step compute
+times and ``compile_time_s`` the start-up cost apart.
+
+On disk every file is written to a temporary name in the output folder and then renamed
+(``os.replace``), so an interrupted save never leaves a truncated file under a final
+name; ``metrics.json`` is written last, so its presence marks a complete run folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from swingup.config import Config, validate
+from swingup.errors import ConfigError
+from swingup.experiments.build import build_controller, build_plant
+from swingup.metrics import episode_metrics, goal_error
+from swingup.sim import ClosedLoop, simulate_timed
+from swingup.status import Status
+
+STATE_NAMES = ("p", "p_dot", "th1", "th1_dot", "th2", "th2_dot")
+
+#: Files of a complete run folder, in the order they are written (metrics.json last).
+RUN_FILES = ("trajectory.npz", "config.json", "states.png", "metrics.json")
+
+Progress = Callable[[int, int], None]
+
+_goal_error = jax.jit(goal_error)  # one compiled call instead of many small eager ops
+
+
+@dataclass
+class RunResult:
+    """The outcome of ``run``: resolved config, trajectory (``ClosedLoop``) and metrics."""
+
+    config: Config
+    trajectory: ClosedLoop
+    metrics: dict[str, Any]
+    goal_error: np.ndarray = field(repr=False)  # (N+1,) paper goal error of each state
+
+    def to_pandas(self):
+        """One row per state (N+1 rows): t, the six states, and the step's u, goal_error,
+        solve_time, iterations and status (the last row, the final state, has no step:
+        NaN / missing there).  Needs pandas, which swingup does not depend on."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError(
+                "RunResult.to_pandas needs pandas, which swingup does not install; "
+                "run `pip install pandas`"
+            ) from None
+        tr = self.trajectory
+
+        def per_step(values, fill=np.nan):
+            values = np.asarray(values, dtype=float)
+            return np.concatenate([values, [fill]])
+
+        data: dict[str, Any] = {"t": np.asarray(tr.t)}
+        states = np.asarray(tr.states)
+        for i, name in enumerate(STATE_NAMES):
+            data[name] = states[:, i]
+        data["u"] = per_step(np.asarray(tr.controls)[:, 0])
+        data["goal_error"] = self.goal_error
+        data["solve_time"] = per_step(tr.solve_time)
+        data["iterations"] = pd.array([*map(int, np.asarray(tr.info.iterations)), None], "Int64")
+        names = [Status(int(s)).name for s in np.asarray(tr.info.status)]
+        data["status"] = pd.Series([*names, None], dtype="object")
+        return pd.DataFrame(data)
+
+    def plot(self, title: str | None = None):
+        """The state figure (``swingup.plots.plot_states``)."""
+        from swingup.plots import plot_states
+
+        tr = self.trajectory
+        if title is None:
+            title = _title(self.config, self.metrics)
+        return plot_states(
+            tr.t, tr.states, tr.controls, self.goal_error, title=title, u_max=self.config.u_max
+        )
+
+    def save(self, out_dir: str | os.PathLike) -> Path:
+        """Write ``RUN_FILES`` into ``out_dir`` (created if needed); return its path."""
+        out = prepare_output_dir(out_dir)
+        tr = self.trajectory
+        arrays = {
+            "t": np.asarray(tr.t, dtype=float),
+            "states": np.asarray(tr.states, dtype=float),
+            "controls": np.asarray(tr.controls, dtype=float),
+            "goal_error": np.asarray(self.goal_error, dtype=float),
+            "solve_time": np.asarray(tr.solve_time, dtype=float),
+            "iterations": np.asarray(tr.info.iterations, dtype=np.int64),
+            "status": np.asarray(tr.info.status, dtype=np.int64),
+            "fallback": np.asarray(tr.info.fallback, dtype=bool),
+            "plan_cost": np.asarray(tr.info.cost, dtype=float),
+            "effective_samples": np.asarray(tr.info.effective_samples, dtype=float),
+        }
+        with _writing(out):
+            write_npz(out / "trajectory.npz", arrays)
+            write_json(out / "config.json", self.config.to_dict())
+            write_figure(out / "states.png", self.plot())
+            write_json(out / "metrics.json", self.metrics)
+        return out
+
+
+def run(config: Config, progress: Progress | None = None) -> RunResult:
+    """Simulate ``config.steps`` closed-loop steps of ``config.controller`` from ``config.x0``.
+
+    ``progress(done, total)`` is called after each step (``done`` = 1..total).  The PRNG
+    key is ``jax.random.key(config.seed)``.  Raises ``ConfigError`` for invalid settings.
+    """
+    validate(config)
+    controller = build_controller(config)
+    plant = build_plant(config)
+    x0 = jnp.asarray(config.x0, dtype=float)
+    on_step = None
+    if progress is not None:
+        total = config.steps
+
+        def on_step(k: int) -> None:
+            progress(k + 1, total)
+
+    trajectory = simulate_timed(
+        controller, plant, x0, config.steps, jax.random.key(config.seed), on_step=on_step
+    )
+    errors = np.asarray(_goal_error(trajectory.states, np.asarray(config.cost.target)))
+    metrics = compute_metrics(config, trajectory)
+    return RunResult(config, trajectory, metrics, errors)
+
+
+def compute_metrics(config: Config, trajectory: ClosedLoop) -> dict[str, Any]:
+    """``episode_metrics`` plus timings, iterations and fallbacks of a timed run."""
+    tr = trajectory
+    metrics = episode_metrics(
+        tr.states, tr.controls, config.dt, target=np.asarray(config.cost.target)
+    )
+    times = np.asarray(tr.solve_time, dtype=float)
+    iterations = np.asarray(tr.info.iterations)
+    statuses = [Status(int(s)).name for s in np.asarray(tr.info.status)]
+    metrics.update(
+        solve_time_median_s=_float(np.median(times)) if times.size else None,
+        solve_time_first5_mean_s=_float(np.mean(times[:5])) if times.size else None,
+        solve_time_max_s=_float(np.max(times)) if times.size else None,
+        compile_time_s=_float(tr.compile_time),
+        iterations_median=(
+            None
+            if config.controller == "mppi" or not iterations.size
+            else _float(np.median(iterations))
+        ),
+        fallback_steps=int(np.sum(np.asarray(tr.info.fallback))),
+        status_counts={name: statuses.count(name) for name in dict.fromkeys(statuses)},
+        controller=config.controller,
+        preset=config.preset,
+        steps=int(config.steps),
+        dt=float(config.dt),
+    )
+    return metrics
+
+
+def _float(value) -> float | None:
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _title(config: Config, metrics: dict[str, Any]) -> str:
+    x0 = ", ".join(f"{v:.3g}" for v in config.x0)
+    reached = metrics.get("steps_to_goal")
+    outcome = f"goal at step {reached}" if reached is not None else "goal not reached"
+    return f"{config.preset} / {config.controller} from x0 = [{x0}]: {outcome}"
+
+
+# --- output folder and atomic writes ------------------------------------------------------
+
+
+def prepare_output_dir(out_dir: str | os.PathLike) -> Path:
+    """Create ``out_dir`` (and parents) and check that it is writable."""
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-", delete=True)
+        probe.close()
+    except OSError as err:
+        raise ConfigError(
+            f"cannot write to output directory {str(out)!r}: {err.strerror or err}"
+        ) from None
+    return out
+
+
+@contextmanager
+def _writing(out: Path) -> Iterator[None]:
+    try:
+        yield
+    except OSError as err:
+        raise ConfigError(
+            f"cannot write to output directory {str(out)!r}: {err.strerror or err}"
+        ) from None
+
+
+@contextmanager
+def atomic_open(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
+    """Open a temporary file next to ``path``; on success rename it to ``path``.
+
+    On any exception (KeyboardInterrupt included) the temporary file is removed and
+    ``path`` is left as it was.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
+        with os.fdopen(fd, mode) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def write_json(path: str | os.PathLike, data: Any) -> None:
+    """Strict JSON (non-finite floats become null), atomically."""
+    text = json.dumps(_strict_json(data), indent=2, allow_nan=False) + "\n"
+    with atomic_open(path, "w") as fh:
+        fh.write(text)
+
+
+def write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> None:
+    with atomic_open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+def write_figure(path: str | os.PathLike, fig) -> None:
+    with atomic_open(path, "wb") as fh:
+        fig.savefig(fh, format=Path(path).suffix.lstrip(".") or "png")
+
+
+def _strict_json(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _strict_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_strict_json(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
