@@ -639,3 +639,35 @@ def config_to_toml(config: Config) -> str:
         for key, value in values.items():
             lines.append(f"{key} = {_toml_value(value)}")
     return "\n".join(lines) + "\n"
+
+
+@app.command()
+def bench(
+    quick: Annotated[
+        bool, typer.Option("--quick", help="Only the paper-preset controllers (H = 10).")
+    ] = False,
+    steps: Annotated[int, typer.Option("--steps", help="Control steps per episode.")] = 200,
+    json_out: Annotated[
+        Path | None, typer.Option("--json", help="Also write the figures to this JSON file.")
+    ] = None,
+) -> None:
+    """Time the compiled controller step: compile time, cold first step, warm median."""
+    with _user_errors():
+        if steps < 2:
+            raise ConfigError(f"--steps must be at least 2, got {steps}")
+        from swingup.bench import run_bench
+
+        report = run_bench(quick=quick, steps=steps)
+        rows = [
+            (
+                name,
+                f"{r['warm_median_ms']:.3f} ms (p10 {r['warm_p10_ms']:.3f}, p90 "
+                f"{r['warm_p90_ms']:.3f}); first {r['first_step_ms']:.1f} ms; "
+                f"compile {r['compile_s']:.1f} s; {r['iterations_median']:g} it/step",
+            )
+            for name, r in report["results"].items()
+        ]
+        _print_table("warm MPC step, median over the episode", rows)
+        if json_out is not None:
+            json_out.write_text(json.dumps(report, indent=2))
+            typer.echo(f"written: {json_out}")

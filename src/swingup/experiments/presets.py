@@ -38,34 +38,39 @@ def bogdanov() -> Config:
 def default() -> Config:
     """Recommended settings for the paper's pendulum against an accurate plant.
 
-    - Plant: RK4 with 10 substeps (5 ms), an accurate stand-in for the continuous system;
-      the controller's model stays one RK4 step of 50 ms (cheap, and accurate enough).
+    - Plant: RK4 with 10 substeps (5 ms), an accurate stand-in for the continuous system.
+    - Model: RK4 with 2 substeps per 50 ms control step.  One RK4 step of 50 ms is fine
+      near upright, but during a swing the rods can reach 30 rad/s, where a single step
+      is no longer a usable model (omega dt ~ 1.5) and long rollouts blow up; two
+      substeps cost 2x in derivatives and removed every such failure in our sweeps.
     - Horizon 40 steps (2 s): long enough to plan the swing and bring the cart back, which
       the paper's 0.5 s horizon cannot (its cart ends metres away).
-    - Force limit 30 N: the swing-up needs ~20 N peaks when planned over 2 s; the limit keeps
-      MPPI's samples and the plant realistic, and box-DDP respects it exactly.
-    - Cost: the paper's weights plus smooth (1 - cos) angle features, which remove the kink
-      of the wrapped-angle square at the hanging state, and a softer cart-velocity weight.
-    - DDP/iLQR: warm start by shifting, from zero controls at step 0 (deterministic), 20
-      iterations at most per step (warm steps need ~2-5).
-    - MPPI: 256 samples, sigma = 8 N, time-correlated noise, nominal kept as a sample,
-      temperature relative to the spread of the sample costs, 3 refinement iterations with
-      shrinking sigma.
+    - Force limit 30 N: swing-ups planned over 2 s peak at the limit briefly; box-DDP
+      respects it exactly and MPPI's samples are projected onto it.
+    - Cost: angles through the smooth feature 2000 (1 - cos(th)) per rod (about
+      1000 th^2 near the top, like the paper's weight, but without the kink of the
+      wrapped square at the hanging state, which traps Newton methods), cart position 50,
+      rates 20, R = 0.05, terminal scale 10.
+    - DDP/iLQR: warm start by shifting the previous plan *and* its feedback gains (the
+      first rollout follows u = u_prev + K (x - x_prev)), at most 20 iterations per step
+      (a warm step needs 2-5), and a small random initial plan (uniform +-1 N) at step 0:
+      exactly at the hanging equilibrium with zero controls the gradient vanishes by
+      symmetry and the solver would never leave it.
     """
     return Config(
         preset="default",
         horizon=40,
         u_max=30.0,
         steps=200,
-        model=ModelConfig(integrator="rk4"),
+        model=ModelConfig(integrator="rk4", substeps=2),
         plant=PlantConfig(integrator="rk4", substeps=10),
         cost=CostConfig(
-            Q=[50.0, 20.0, 200.0, 5.0, 200.0, 5.0],
-            R=0.01,
+            Q=[50.0, 20.0, 0.0, 20.0, 0.0, 20.0],
+            R=0.05,
             terminal_scale=10.0,
-            angle_cos=[200.0, 200.0],
+            angle_cos=[2000.0, 2000.0],
         ),
-        ddp=DDPConfig(max_iterations=20, init_scale=0.0),
+        ddp=DDPConfig(max_iterations=20, init_scale=1.0),
         mppi=MPPIConfig(
             samples=256,
             sigma=8.0,
