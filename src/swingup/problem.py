@@ -13,6 +13,9 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+
+from swingup.errors import ConfigError
 
 
 @jax.tree_util.register_dataclass
@@ -25,6 +28,10 @@ class Problem:
     cost: Any
     horizon: int = field(metadata=dict(static=True))
     u_max: jax.Array | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.horizon, int) or self.horizon < 1:
+            raise ConfigError(f"horizon must be a positive integer, got {self.horizon!r}")
 
     @property
     def bound(self) -> jax.Array:
@@ -58,3 +65,14 @@ class Problem:
         """J = sum_k l(x_k, u_k) + l_N(x_H) for ``xs`` (H+1, n), ``us`` (H, m)."""
         running = jax.vmap(self.cost.stage)(xs[:-1], us)
         return jnp.sum(running) + self.cost.terminal(xs[-1])
+
+
+def check_state(x, n: int, name: str = "x0") -> jax.Array:
+    """``x`` as a float array of shape (n,); ConfigError on a wrong shape, or on NaN/inf
+    when the value is concrete (outside jit)."""
+    x = jnp.asarray(x, dtype=float)
+    if x.shape != (n,):
+        raise ConfigError(f"{name} must have shape ({n},), got {x.shape}")
+    if not isinstance(x, jax.core.Tracer) and not np.all(np.isfinite(np.asarray(x))):
+        raise ConfigError(f"{name} must be finite, got {np.asarray(x).tolist()}")
+    return x

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swingup.control.mpc import StepInfo
+from swingup.problem import check_state
 
 
 class ClosedLoop(NamedTuple):
@@ -37,7 +38,7 @@ class ClosedLoop(NamedTuple):
 
 def simulate(controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Array) -> ClosedLoop:
     """Run ``steps`` control steps from ``x0`` as one ``lax.scan`` (``steps`` is static)."""
-    x0 = jnp.asarray(x0, dtype=float)
+    x0 = check_state(x0, plant.state_dim)
 
     def tick(carry, _):
         x, cstate = carry
@@ -74,7 +75,7 @@ def simulate_timed(
     on_step: Callable[[int], None] | None = None,
 ) -> ClosedLoop:
     """Run the episode step by step from Python, timing each compiled controller call."""
-    x = jnp.asarray(x0, dtype=float)
+    x = check_state(x0, plant.state_dim)
     cstate = jax.jit(_init)(controller, x, key)
     t0 = time.perf_counter()
     step = jax.jit(_controller_step).lower(controller, x, cstate).compile()
