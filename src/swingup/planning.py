@@ -122,7 +122,6 @@ def _total_cost(problem, xs, us):
 _solve_batch = jax.jit(jax.vmap(_solve, in_axes=(None, None, 0, None)))
 _polish = jax.jit(_solve_from)
 _cost = jax.jit(_total_cost)
-_goal_error = jax.jit(goal_error)
 
 
 def plan(
@@ -259,7 +258,7 @@ def save_plan(result: PlanResult, out_dir: str | os.PathLike) -> Path:
     names = list(result.candidates)
     t = result.t
     target = np.zeros(6) if result.config is None else np.asarray(result.config.cost.target)
-    errors = np.asarray(_goal_error(result.states, target))
+    errors = np.asarray(goal_error(result.states, target))
     summary = {
         "cost": result.cost,
         "horizon": result.horizon,

@@ -46,8 +46,6 @@ RUN_FILES = ("trajectory.npz", "config.json", "states.png", "metrics.json")
 
 Progress = Callable[[int, int], None]
 
-_goal_error = jax.jit(goal_error)  # one compiled call instead of many small eager ops
-
 
 @dataclass
 class RunResult:
@@ -142,7 +140,7 @@ def run(config: Config, progress: Progress | None = None) -> RunResult:
     trajectory = simulate_timed(
         controller, plant, x0, config.steps, jax.random.key(config.seed), on_step=on_step
     )
-    errors = np.asarray(_goal_error(trajectory.states, np.asarray(config.cost.target)))
+    errors = np.asarray(goal_error(trajectory.states, np.asarray(config.cost.target)))
     metrics = compute_metrics(config, trajectory)
     return RunResult(config, trajectory, metrics, errors)
 
