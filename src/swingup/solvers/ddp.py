@@ -295,7 +295,6 @@ def solve(
     def iterate(c: _Loop) -> _Loop:
         d = linearize(problem, c.xs, c.us, s.second_order)
 
-        # Backward pass, raising the regularisation until Q_uu is positive definite.
         # Backward pass, raising the regularisation until Q_uu is positive definite.  In
         # full DDP a failed pass is first retried at the same mu without the tensor terms
         # (a Gauss-Newton step): far from a minimum the exact Hessian is indefinite, and
