@@ -76,7 +76,18 @@ class DDPConfig:
 
 @dataclass
 class MPPIConfig:
-    """MPPI sampling settings (see ``swingup.solvers.mppi``); ``horizon`` 0 = shared."""
+    """MPPI sampling settings (see ``swingup.solvers.mppi``); ``horizon`` 0 = shared.
+
+    ``control_cost`` scales the information-theoretic control term (1 = the paper's form).
+    ``value_weight`` > 0 adds the Riccati value ``dx^T P dx`` of the LQR at the target to
+    the terminal cost (``cost_terminal_weight`` scales the cost's own terminal term);
+    ``handover`` lets that LQR (``u = clip(-K dx)``) act wherever ``dx^T P dx <
+    handover_level``, at the current state and inside the sampled rollouts.  The LQR is
+    computed from the model's linearisation and the cost's Hessian at the target, unless
+    ``lqr_Q`` (all zero: from the cost) or ``lqr_R`` (0: from the cost) replace them.
+    Value and LQR see the error to the target clipped to ``+-error_limit`` (inf: none).
+    ``energy_weight`` > 0 adds ``energy_weight * (E(x) - E(x*))^2`` to MPPI's running cost.
+    """
 
     samples: int = 100
     sigma: float = 80.0
@@ -87,6 +98,15 @@ class MPPIConfig:
     noise_smoothing: float = 0.0
     sigma_decay: float = 1.0
     horizon: int = 0
+    control_cost: float = 1.0
+    cost_terminal_weight: float = 1.0
+    value_weight: float = 0.0
+    handover: bool = False
+    handover_level: float = 0.0
+    energy_weight: float = 0.0
+    lqr_Q: list[float] = field(default_factory=lambda: [0.0] * 6)
+    lqr_R: float = 0.0
+    error_limit: list[float] = field(default_factory=lambda: [math.inf] * 6)
 
 
 @dataclass

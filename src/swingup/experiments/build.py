@@ -64,18 +64,52 @@ def build_controller(config: Config) -> DDPController | MPPIController:
     """DDP (second order), iLQR (Gauss-Newton) or MPPI inside receding-horizon MPC."""
     validate(config)
     if config.controller == "mppi":
+        import math
+
+        from swingup.errors import ConfigError
+        from swingup.solvers.lqr_terminal import configured_lqr
+
         s = config.mppi
+        problem = build_problem(config, s.horizon or None)
+        names = ("control_cost", "cost_terminal_weight", "value_weight", "handover_level")
+        for name in (*names, "energy_weight"):
+            if not getattr(s, name) >= 0.0:
+                raise ConfigError(f"mppi.{name} must be >= 0, got {getattr(s, name)}")
+        if s.sigma_decay <= 0.0:
+            raise ConfigError(f"mppi.sigma_decay must be positive, got {s.sigma_decay}")
+        if len(s.error_limit) != problem.state_dim or not all(v > 0 for v in s.error_limit):
+            raise ConfigError(f"mppi.error_limit needs {problem.state_dim} positive numbers")
+        if s.energy_weight > 0.0 and not hasattr(
+            getattr(problem.dynamics, "system", None), "energy"
+        ):
+            raise ConfigError("mppi.energy_weight needs a model with an energy(x) method")
+        gain = value_matrix = error_limit = None
+        if s.handover or s.value_weight > 0.0:
+            lqr = configured_lqr(problem, s.lqr_Q, s.lqr_R)
+            gain, value_matrix = lqr.K, lqr.P
+            if not all(math.isinf(v) for v in s.error_limit):
+                error_limit = jnp.asarray(s.error_limit, dtype=float)
         settings = MPPISettings(
             samples=s.samples,
             iterations=s.iterations,
             keep_nominal=s.keep_nominal,
             relative_temperature=s.relative_temperature,
+            handover=s.handover,
+            energy_shaping=s.energy_weight > 0.0,
             sigma=s.sigma,
             temperature=s.temperature,
             noise_smoothing=s.noise_smoothing,
             sigma_decay=s.sigma_decay,
+            control_cost=s.control_cost,
+            cost_terminal_weight=s.cost_terminal_weight,
+            value_weight=s.value_weight,
+            handover_level=s.handover_level,
+            energy_weight=s.energy_weight,
+            value_matrix=value_matrix,
+            lqr_gain=gain,
+            error_limit=error_limit,
         )
-        return MPPIController(build_problem(config, s.horizon or None), settings)
+        return MPPIController(problem, settings)
     settings = ddp_settings(config, second_order=config.controller == "ddp")
     return DDPController(
         build_problem(config), settings, config.ddp.init_scale, config.ddp.warm_start

@@ -1,23 +1,59 @@
 """Model predictive path integral control (Williams et al. 2017, information-theoretic form).
 
-Around the nominal controls ``U`` (H, m), draw K perturbations ``eps_k`` (H, m) with
-per-input standard deviation sigma (optionally low-pass filtered in time, coefficient
-``noise_smoothing`` = beta: eps_t = beta eps_{t-1} + sqrt(1 - beta^2) w_t, which keeps the
-marginal variance sigma^2).  Every sample is projected onto the box |u| <= u_max,
-``v_k = clip(U + eps_k)``, and the effective perturbation is ``eps_k = v_k - U``.
-Sample cost (paper section II.B):
+Notation: nominal controls ``U`` (H, m), K samples, noise covariance
+``Sigma = diag(sigma^2)`` (per input), temperature ``lambda``.
 
-    S_k = sum_t [ l(x_t, v_t) + lambda U_t^T Sigma^-1 eps_t ] + l_N(x_H)
+One MPPI update (paper section II.B):
 
-Weights with the baseline rho = min_k S_k subtracted before the exponent (numerically
-safe): w_k = exp(-(S_k - rho) / lambda) / eta.  Update ``U <- U + sum_k w_k eps_k``, a
-convex combination of feasible sequences, so U respects the limits too.  The effective
-sample size ``1 / sum w_k^2`` (between 1 and K) tells how many samples carried the update.
+1. Draw perturbations ``eps_k`` (H, m), k = 0..K-1, Gaussian with standard deviation sigma,
+   optionally low-pass filtered in time with coefficient ``noise_smoothing`` = beta:
+   ``eps_t = beta eps_{t-1} + sqrt(1 - beta^2) w_t`` (same marginal variance sigma^2).
+2. Project every sample onto the box ``|u| <= u_max``: ``v_k = clip(U + eps_k)``; the
+   effective perturbation is ``eps_k = v_k - U``.  So every rolled-out sample is feasible.
+3. Roll each sample out on the model from ``x0`` and score it,
 
-Options beyond the paper (all off in the ``paper`` preset): sample 0 with zero noise (so
-the nominal is always a candidate), several refinement iterations per call with sigma
-multiplied by ``sigma_decay`` each time, and a temperature relative to the spread of the
-sample costs (lambda_eff = lambda * (mean S - min S)), which makes lambda scale-free.
+       S_k = sum_t l(x_t, v_t) + l_N(x_H)  +  lambda sum_t U_t^T Sigma^-1 eps_t,
+
+   the last sum being the control-cost term of the information-theoretic derivation
+   (it amounts to a quadratic control cost (lambda/2) u^T Sigma^-1 u).  ``control_cost``
+   (default 1, the paper's form) scales it: ``gamma = control_cost * lambda`` replaces
+   lambda there, as the ``gamma = lambda (1 - alpha)`` of Williams et al. (2018).
+   A sample whose cost is not finite (NaN/inf state) gets S_k = +inf, i.e. zero weight.
+4. Subtract the baseline ``rho = min_k S_k`` before the exponent (no overflow):
+   ``w_k = exp(-(S_k - rho) / lambda) / eta``, ``eta = sum_k exp(-(S_k - rho) / lambda)``.
+5. ``U <- U + sum_k w_k eps_k``: a convex combination of feasible sequences, so U stays
+   inside the box.  The effective sample size ``ESS = 1 / sum_k w_k^2`` (in [1, K]) says
+   how many samples carried the update (1: one sample took all the weight).
+
+Options beyond the paper, all off by default (the ``paper`` preset is the paper's MPPI):
+
+- ``keep_nominal``: sample 0 has zero noise, so the current nominal is always a candidate.
+- ``iterations`` > 1 refinements per call, sigma multiplied by ``sigma_decay`` each time.
+- ``relative_temperature``: ``lambda_eff = lambda * (mean_k C_k - min_k C_k)`` from the
+  spread of the sample costs C_k (before the control term), which makes lambda scale-free.
+- ``control_cost`` < 1 weakens the control term (with a relative temperature lambda_eff
+  is large, and the term's implied penalty lambda_eff / (2 sigma^2) u^2 would dominate).
+- A value function ``V(x) = dx^T P dx`` (``value_matrix`` P; ``dx`` = error to the cost's
+  target with angles wrapped, clipped to ``+-error_limit`` if given), e.g. the Riccati
+  value of the LQR at the target from ``swingup.solvers.lqr_terminal``.  MPPI's terminal
+  cost is ``cost_terminal_weight * l_N(x_H) + value_weight * V(x_H)``.
+- ``handover``: wherever ``V(x) < handover_level`` the linear feedback ``u = clip(-K dx)``
+  (``lqr_gain`` K) acts instead of the sampled control -- at the current state (then the
+  solve draws no samples, returns that policy's rollout as the plan, and reports ESS NaN)
+  and inside every sampled rollout (so the samples are scored by what the hybrid
+  controller would really do once it enters the region).  The plan keeps the applied
+  controls, so it warm-starts MPPI when the state leaves the region.
+- ``energy_shaping``: running cost ``+ energy_weight (E(x) - E(x*))^2`` with the model's
+  ``energy`` (``problem.dynamics.system.energy``): guidance towards the target's energy
+  for horizons too short to see the top from the bottom (zero to 4th order at the target).
+
+Every weight, sigma, lambda and matrix is traced data (changing them never recompiles);
+only the sample count, the number of iterations and the boolean switches are static.
+
+Example
+-------
+>>> settings = MPPISettings(samples=256, sigma=8.0, temperature=0.1)  # doctest: +SKIP
+>>> res = solve(problem, x0, jnp.zeros((H, 1)), jax.random.key(0), settings)  # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -28,23 +64,39 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from swingup.errors import ConfigError
 from swingup.problem import Problem
+from swingup.solvers.lqr_terminal import error_of, target_of
 from swingup.status import Status
 
 
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class MPPISettings:
-    """Sampling settings; shapes and flags static, everything else traced data."""
+    """Sampling settings; shapes and switches static, everything else traced data.
+
+    ``value_matrix`` (n, n) and ``lqr_gain`` (m, n) are optional arrays (None: unused);
+    ``handover`` needs both.
+    """
 
     samples: int = field(default=100, metadata=dict(static=True))
     iterations: int = field(default=1, metadata=dict(static=True))
     keep_nominal: bool = field(default=False, metadata=dict(static=True))
     relative_temperature: bool = field(default=False, metadata=dict(static=True))
+    handover: bool = field(default=False, metadata=dict(static=True))
+    energy_shaping: bool = field(default=False, metadata=dict(static=True))
     sigma: float = 80.0
     temperature: float = 0.1
     noise_smoothing: float = 0.0
     sigma_decay: float = 1.0
+    control_cost: float = 1.0
+    cost_terminal_weight: float = 1.0
+    value_weight: float = 0.0
+    handover_level: float = 0.0
+    energy_weight: float = 0.0
+    value_matrix: jax.Array | None = None
+    lqr_gain: jax.Array | None = None
+    error_limit: jax.Array | None = None
 
 
 class MPPIResult(NamedTuple):
@@ -52,10 +104,22 @@ class MPPIResult(NamedTuple):
 
     xs: jax.Array  # (H+1, n) rollout of the updated nominal
     us: jax.Array  # (H, m) updated nominal controls
-    cost: jax.Array  # () cost of the updated nominal
-    effective_samples: jax.Array  # () ESS of the last iteration, in [1, K]
-    min_sample_cost: jax.Array  # () lowest sampled cost of the last iteration
+    cost: jax.Array  # () cost of the updated nominal (MPPI's terminal cost)
+    effective_samples: jax.Array  # () ESS of the last iteration, in [1, K]; NaN: no sampling
+    min_sample_cost: jax.Array  # () lowest sampled cost S_k of the last iteration
     status: jax.Array  # () Status.CONVERGED when finite, Status.DIVERGED otherwise
+    handover: jax.Array  # () True when the LQR hand-over produced the plan
+
+
+class Update(NamedTuple):
+    """One MPPI update, for inspection and tests."""
+
+    us: jax.Array  # (H, m) updated nominal
+    weights: jax.Array  # (K,) normalised weights, zero for non-finite samples
+    costs: jax.Array  # (K,) S_k including the control term (+inf if not finite)
+    eps: jax.Array  # (K, H, m) effective (clipped) perturbations
+    temperature: jax.Array  # () the lambda actually used
+    effective_samples: jax.Array  # () 1 / sum w^2 (0 when no sample is finite)
 
 
 def sample_noise(key: jax.Array, settings: MPPISettings, shape: tuple[int, int, int], sigma):
@@ -72,54 +136,167 @@ def sample_noise(key: jax.Array, settings: MPPISettings, shape: tuple[int, int, 
     return eps * sigma
 
 
-def _sample_costs(problem: Problem, x0, us, vs, eps, sigma, temperature):
-    """S_k for controls ``vs`` (K, H, m) with effective perturbations ``eps``."""
+def error(problem: Problem, settings: MPPISettings, x: jax.Array) -> jax.Array:
+    """The error ``dx`` seen by the value and the LQR: ``x - x*`` (angles wrapped), clipped
+    to ``+-error_limit`` (n,) when given (e.g. a far-away cart counts as ``error_limit``
+    away, so the LQR pulls it back at a bounded rate)."""
+    dx = error_of(problem, x)
+    if settings.error_limit is not None:
+        dx = jnp.clip(dx, -settings.error_limit, settings.error_limit)
+    return dx
 
-    def one(v, e):
-        xs = problem.rollout(x0, v)
-        control_term = temperature * jnp.sum(us * e / sigma**2)
-        return problem.total_cost(xs, v) + control_term
 
-    return jax.vmap(one)(vs, eps)
+def value(problem: Problem, settings: MPPISettings, x: jax.Array) -> jax.Array:
+    """``V(x) = dx^T P dx`` with the settings' ``value_matrix`` P."""
+    dx = error(problem, settings, x)
+    return dx @ settings.value_matrix @ dx
+
+
+def terminal_cost(problem: Problem, settings: MPPISettings, x: jax.Array) -> jax.Array:
+    """MPPI's terminal cost: weighted problem terminal cost plus weighted value V(x)."""
+    cost = settings.cost_terminal_weight * problem.cost.terminal(x)
+    if settings.value_matrix is not None:
+        cost = cost + settings.value_weight * value(problem, settings, x)
+    return cost
+
+
+def plan_cost(problem: Problem, settings: MPPISettings, xs: jax.Array, us: jax.Array):
+    """Cost of one plan ``xs`` (H+1, n), ``us`` (H, m) with MPPI's terminal cost."""
+    running = jax.vmap(lambda x, u: stage_cost(problem, settings, x, u))(xs[:-1], us)
+    return jnp.sum(running) + terminal_cost(problem, settings, xs[-1])
+
+
+def _policy(problem: Problem, settings: MPPISettings, x: jax.Array, v: jax.Array) -> jax.Array:
+    """The control a rollout applies: ``v``, or with ``handover`` the LQR feedback
+    ``clip(-K dx)`` wherever ``V(x) < handover_level``."""
+    if not settings.handover:
+        return v
+    u_lqr = problem.clip(-settings.lqr_gain @ error(problem, settings, x))
+    return jnp.where(value(problem, settings, x) < settings.handover_level, u_lqr, v)
+
+
+def _energy_error(problem: Problem, x: jax.Array) -> jax.Array:
+    """``E(x) - E(x*)`` with the model's ``energy`` (``problem.dynamics.system.energy``)."""
+    energy = problem.dynamics.system.energy
+    return energy(x) - energy(target_of(problem))
+
+
+def stage_cost(problem: Problem, settings: MPPISettings, x: jax.Array, u: jax.Array):
+    """MPPI's running cost: the problem's ``l(x, u)``, plus with ``energy_shaping`` the term
+    ``energy_weight * (E(x) - E(x*))^2`` (zero to fourth order at the target)."""
+    cost = problem.cost.stage(x, u)
+    if settings.energy_shaping:
+        cost = cost + settings.energy_weight * _energy_error(problem, x) ** 2
+    return cost
+
+
+def rollout_costs(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: jax.Array):
+    """Costs (K,) and applied controls (K, H, m) of the sequences ``vs`` (K, H, m) from
+    ``x0``: one fused scan over time with the K samples side by side (states not stored).
+    The applied controls differ from ``vs`` only where the hand-over policy acted."""
+    K = vs.shape[0]
+    policy = jax.vmap(lambda x, v: _policy(problem, settings, x, v))
+    step = jax.vmap(problem.dynamics.step)
+    stage = jax.vmap(lambda x, u: stage_cost(problem, settings, x, u))
+
+    def tick(carry, v):
+        x, total = carry
+        v = policy(x, v)
+        return (step(x, v), total + stage(x, v)), v
+
+    x = jnp.broadcast_to(x0, (K, x0.shape[0]))
+    zero = jnp.zeros(K, dtype=x0.dtype)
+    (x, total), applied = jax.lax.scan(tick, (x, zero), jnp.swapaxes(vs, 0, 1))
+    costs = total + jax.vmap(lambda z: terminal_cost(problem, settings, z))(x)
+    return costs, jnp.swapaxes(applied, 0, 1)
+
+
+def update(
+    problem: Problem, x0: jax.Array, us: jax.Array, eps: jax.Array, sigma, settings: MPPISettings
+) -> Update:
+    """One MPPI update of the nominal ``us`` (H, m) with raw perturbations ``eps`` (K, H, m)
+    of standard deviation ``sigma`` (m,)."""
+    vs = problem.clip(us[None] + eps)
+    state_costs, vs = rollout_costs(problem, settings, x0, vs)
+    eps = vs - us[None]
+    finite = jnp.isfinite(state_costs)
+    state_costs = jnp.where(finite, state_costs, jnp.inf)
+    if settings.relative_temperature:
+        best = jnp.min(state_costs)
+        spread = jnp.sum(jnp.where(finite, state_costs - best, 0.0)) / jnp.maximum(
+            jnp.sum(finite), 1
+        )
+        lam = settings.temperature * jnp.maximum(spread, 1e-12)
+    else:
+        lam = jnp.asarray(settings.temperature, dtype=float)
+    control_term = settings.control_cost * lam * jnp.einsum("hm,khm->k", us / sigma**2, eps)
+    costs = jnp.where(finite, state_costs + control_term, jnp.inf)
+    baseline = jnp.min(costs)
+    any_finite = jnp.isfinite(baseline)
+    w = jnp.where(finite, jnp.exp(-(costs - jnp.where(any_finite, baseline, 0.0)) / lam), 0.0)
+    w = jnp.where(any_finite, w / jnp.sum(w), 0.0)
+    ess = jnp.where(any_finite, 1.0 / jnp.sum(w**2), 0.0)
+    new_us = us + jnp.einsum("k,khm->hm", w, jnp.where(finite[:, None, None], eps, 0.0))
+    return Update(new_us, w, costs, eps, lam, ess)
+
+
+def plan_rollout(problem: Problem, settings: MPPISettings, x0: jax.Array, us: jax.Array):
+    """States (H+1, n) and applied controls (H, m) of the plan ``us`` from ``x0`` (with
+    ``handover``, the LQR feedback replaces ``us`` wherever ``V(x) < handover_level``)."""
+
+    def tick(x, u):
+        u = _policy(problem, settings, x, u)
+        x_next = problem.dynamics.step(x, u)
+        return x_next, (x_next, u)
+
+    _, (xs, us) = jax.lax.scan(tick, x0, us)
+    return jnp.concatenate([x0[None], xs]), us
 
 
 def solve(
     problem: Problem, x0: jax.Array, us: jax.Array, key: jax.Array, settings: MPPISettings
 ) -> MPPIResult:
-    """Refine the nominal ``us`` (H, m) by ``settings.iterations`` MPPI updates."""
+    """Refine the nominal ``us`` (H, m) by ``settings.iterations`` MPPI updates from ``x0``
+    (or, with ``handover``, return the LQR plan when ``x0`` is in its region)."""
     s = settings
+    if s.handover and (s.value_matrix is None or s.lqr_gain is None):
+        raise ConfigError("MPPI handover needs value_matrix and lqr_gain (see lqr_terminal)")
     H, m = problem.horizon, problem.control_dim
+    x0 = jnp.asarray(x0, dtype=float)
     sigma = jnp.broadcast_to(jnp.asarray(s.sigma, dtype=float), (m,))
-    us = problem.clip(jnp.asarray(us, dtype=float).reshape(H, m))
+    us = jnp.asarray(us, dtype=float).reshape(H, m)
+    us = problem.clip(jnp.where(jnp.isfinite(us), us, 0.0))
 
-    def update(carry, inputs):
-        us, _, _ = carry
-        key, i = inputs
-        sigma_i = sigma * s.sigma_decay**i
-        eps = sample_noise(key, s, (s.samples, H, m), sigma_i)
-        if s.keep_nominal:
-            eps = eps.at[0].set(0.0)
-        vs = problem.clip(us[None] + eps)
-        eps = vs - us[None]
-        costs = _sample_costs(problem, x0, us, vs, eps, sigma_i, s.temperature)
-        costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
-        baseline = jnp.min(costs)
-        if s.relative_temperature:
-            finite_mean = jnp.mean(jnp.where(jnp.isfinite(costs), costs, baseline))
-            lam = s.temperature * jnp.maximum(finite_mean - baseline, 1e-12)
-        else:
-            lam = s.temperature
-        w = jnp.exp(-(costs - baseline) / lam)
-        w = w / jnp.sum(w)
-        new_us = us + jnp.einsum("k,khm->hm", w, eps)
-        ok = jnp.all(jnp.isfinite(new_us))
-        new_us = jnp.where(ok, new_us, us)
-        return (new_us, 1.0 / jnp.sum(w**2), baseline), None
+    def sampled(us):
+        def one(carry, inputs):
+            us, _, _ = carry
+            key, i = inputs
+            sigma_i = sigma * s.sigma_decay**i
+            eps = sample_noise(key, s, (s.samples, H, m), sigma_i)
+            if s.keep_nominal:
+                eps = eps.at[0].set(0.0)
+            upd = update(problem, x0, us, eps, sigma_i, s)
+            new_us = jnp.where(jnp.all(jnp.isfinite(upd.us)), upd.us, us)
+            return (new_us, upd.effective_samples, jnp.min(upd.costs)), None
 
-    keys = jax.random.split(key, s.iterations)
-    init = (us, jnp.asarray(float(s.samples)), jnp.asarray(jnp.inf))
-    (us, ess, best), _ = jax.lax.scan(update, init, (keys, jnp.arange(s.iterations)))
-    xs = problem.rollout(x0, us)
-    cost = problem.total_cost(xs, us)
+        keys = jax.random.split(key, s.iterations)
+        init = (us, jnp.asarray(float(s.samples)), jnp.asarray(jnp.inf))
+        (us, ess, best), _ = jax.lax.scan(one, init, (keys, jnp.arange(s.iterations)))
+        xs, us = plan_rollout(problem, s, x0, us)
+        return xs, us, ess, best
+
+    if s.handover:
+
+        def handed_over(us):
+            xs, us = plan_rollout(problem, s, x0, us)
+            nan = jnp.asarray(jnp.nan)
+            return xs, us, nan, nan
+
+        inside = value(problem, s, x0) < s.handover_level
+        xs, us, ess, best = jax.lax.cond(inside, handed_over, sampled, us)
+    else:
+        inside = jnp.asarray(False)
+        xs, us, ess, best = sampled(us)
+    cost = plan_cost(problem, s, xs, us)
     status = jnp.where(jnp.isfinite(cost), Status.CONVERGED, Status.DIVERGED).astype(jnp.int32)
-    return MPPIResult(xs, us, cost, ess, best, status)
+    return MPPIResult(xs, us, cost, ess, best, status, inside)
