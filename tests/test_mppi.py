@@ -1,0 +1,457 @@
+"""MPPI: weights and effective sample size, seeds, control limits, descent and convergence on
+a convex problem, the information-theoretic control term, NaN samples, traced settings, the
+LQR terminal value and hand-over, and (slow) the default preset's swing-up.
+
+Compiles dominate: the jitted ``solve``/``update`` below are shared, and tests that use the
+same problem structure and the same static settings (samples, iterations, switches) reuse
+one compile; sigma, lambda, weights and matrices are traced data.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from conftest import HANGING, PAPER_Q, PAPER_R
+
+from swingup import CartDoublePendulum, Discretization
+from swingup.config import apply_overrides
+from swingup.costs import TrackingCost
+from swingup.experiments.build import build_controller, build_plant
+from swingup.experiments.presets import get_preset
+from swingup.metrics import goal_error
+from swingup.problem import Problem
+from swingup.sim import simulate
+from swingup.solvers import mppi
+from swingup.solvers.lqr import lqr_gains, lqr_rollout
+from swingup.solvers.lqr_terminal import dare, lqr_at_target, region_level
+from swingup.status import Status
+
+solve = jax.jit(mppi.solve)
+update = jax.jit(mppi.update)
+plan_cost = jax.jit(mppi.plan_cost)
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class LinearSystem:
+    """x_{k+1} = A x_k + B u_k (a discrete ``dynamics`` for ``Problem``)."""
+
+    A: jax.Array
+    B: jax.Array
+
+    @property
+    def state_dim(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def control_dim(self) -> int:
+        return self.B.shape[1]
+
+    def step(self, x, u):
+        return self.A @ x + self.B @ u
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class FragileSystem:
+    """A scalar integrator whose step is NaN whenever u > 1 (a model that blows up)."""
+
+    state_dim = 1
+    control_dim = 1
+
+    def step(self, x, u):
+        return x + u + jnp.sqrt(1.0 - u)
+
+
+DT = 0.1
+A_DI = jnp.array([[1.0, DT], [0.0, 1.0]])
+B_DI = jnp.array([[0.5 * DT**2], [DT]])
+Q_DI = jnp.array([1.0, 0.1])
+R_DI = 0.01
+H_DI = 10
+
+
+def double_integrator(u_max=None, R=R_DI, terminal_scale=10.0) -> Problem:
+    cost = TrackingCost(
+        Q=Q_DI, R=R, terminal_scale=terminal_scale, target=jnp.zeros(2), angle_indices=()
+    )
+    return Problem(LinearSystem(A_DI, B_DI), cost, H_DI, u_max)
+
+
+def lqr_reference(x0, R=R_DI):
+    """Optimal controls and cost of the double-integrator problem (Riccati recursion)."""
+    K, P = lqr_gains(A_DI, B_DI, jnp.diag(Q_DI), jnp.array([[R]]), 10.0 * jnp.diag(Q_DI), H_DI)
+    xs, us = lqr_rollout(A_DI, B_DI, K, x0)
+    return us, float(x0 @ P[0] @ x0)
+
+
+@pytest.fixture(scope="module")
+def pendulum_problem() -> Problem:
+    """The paper's setting: semi-implicit Euler at 50 ms, its cost, horizon 10."""
+    dyn = Discretization(CartDoublePendulum(), 0.05, "semi_implicit_euler")
+    return Problem(dyn, TrackingCost(Q=jnp.array(PAPER_Q), R=PAPER_R), 10, None)
+
+
+def paper_noise(key, problem, samples=64, sigma=80.0):
+    return mppi.sample_noise(
+        key, mppi.MPPISettings(), (samples, problem.horizon, problem.control_dim), sigma
+    )
+
+
+# ---- weights, effective sample size, seeds -------------------------------------------------
+
+
+@pytest.mark.parametrize("relative", [False, True], ids=["absolute", "relative"])
+@pytest.mark.parametrize("temperature", [0.1, 1e3, 1e8])
+def test_weights_sum_to_one_and_ess_in_range(pendulum_problem, temperature, relative):
+    x0 = jnp.array([0.0, 0.0, 0.5, 0.0, -0.3, 0.0])
+    us = jnp.ones((10, 1))
+    eps = paper_noise(jax.random.key(0), pendulum_problem)
+    s = mppi.MPPISettings(sigma=80.0, temperature=temperature, relative_temperature=relative)
+    upd = update(pendulum_problem, x0, us, eps, jnp.array([80.0]), s)
+    w = np.asarray(upd.weights)
+    assert np.all(w >= 0.0)
+    assert w.sum() == pytest.approx(1.0, abs=1e-12)
+    assert 1.0 - 1e-9 <= float(upd.effective_samples) <= 64 + 1e-9
+    assert float(upd.effective_samples) == pytest.approx(1.0 / np.sum(w**2))
+    # the lowest-cost sample carries the largest weight
+    assert np.argmax(w) == np.argmin(np.asarray(upd.costs))
+
+
+def test_huge_temperature_gives_uniform_weights():
+    """lambda -> inf: w_k -> exp(-U^T Sigma^-1 eps_k) / eta, uniform for U = 0."""
+    problem = double_integrator()
+    s = mppi.MPPISettings(samples=64, sigma=1.0, temperature=1e15)
+    eps = mppi.sample_noise(jax.random.key(0), s, (64, H_DI, 1), 1.0)
+    upd = update(problem, jnp.array([1.0, 0.0]), jnp.zeros((H_DI, 1)), eps, jnp.ones(1), s)
+    np.testing.assert_allclose(upd.weights, 1.0 / 64, rtol=1e-9)
+    assert float(upd.effective_samples) == pytest.approx(64.0, rel=1e-9)
+
+
+def test_update_is_the_weighted_average_of_perturbations(pendulum_problem):
+    x0 = jnp.array(HANGING)
+    us = jnp.zeros((10, 1))
+    eps = paper_noise(jax.random.key(3), pendulum_problem)
+    s = mppi.MPPISettings(temperature=5e3)
+    upd = update(pendulum_problem, x0, us, eps, jnp.array([80.0]), s)
+    w = np.asarray(upd.weights)
+    costs = np.asarray(upd.costs)
+    expected = np.exp(-(costs - costs.min()) / 5e3)
+    np.testing.assert_allclose(w, expected / expected.sum(), rtol=1e-12)
+    np.testing.assert_allclose(upd.us, np.einsum("k,khm->hm", w, np.asarray(eps)), atol=1e-12)
+
+
+def test_deterministic_for_a_seed_and_different_for_another(pendulum_problem):
+    x0 = jnp.array(HANGING)
+    us = jnp.zeros((10, 1))
+    s = mppi.MPPISettings(samples=64, sigma=80.0, temperature=1e3)
+    a = solve(pendulum_problem, x0, us, jax.random.key(7), s)
+    b = solve(pendulum_problem, x0, us, jax.random.key(7), s)
+    c = solve(pendulum_problem, x0, us, jax.random.key(8), s)
+    np.testing.assert_array_equal(a.us, b.us)
+    assert float(a.cost) == float(b.cost)
+    assert not np.allclose(a.us, c.us)
+
+
+def test_closed_loop_reproducible_and_reports_ess(pendulum_problem):
+    from swingup.control import MPPIController
+
+    s = mppi.MPPISettings(samples=64, sigma=80.0, temperature=1e3)
+    ctrl = MPPIController(pendulum_problem, s)
+    plant = pendulum_problem.dynamics
+    run = jax.jit(lambda key: simulate(ctrl, plant, jnp.array(HANGING), 5, key))
+    a, b, c = run(jax.random.key(1)), run(jax.random.key(1)), run(jax.random.key(2))
+    np.testing.assert_array_equal(a.controls, b.controls)
+    assert not np.allclose(a.controls, c.controls)
+    ess = np.asarray(a.info.effective_samples)
+    assert np.all((ess >= 1.0 - 1e-9) & (ess <= 64 + 1e-9))
+
+
+# ---- control limits ------------------------------------------------------------------------
+
+
+def test_every_sample_and_the_nominal_respect_the_limits(pendulum_problem):
+    u_max = 5.0
+    problem = replace(pendulum_problem, u_max=u_max)
+    x0 = jnp.array([0.0, 0.0, 1.0, 0.0, 1.0, 0.0])
+    us = jnp.full((10, 1), 100.0)  # infeasible initial guess: clipped first
+    s = mppi.MPPISettings(samples=64, sigma=80.0, temperature=1e3)
+    clipped = problem.clip(us)
+    eps = paper_noise(jax.random.key(5), problem)
+    upd = update(problem, x0, clipped, eps, jnp.array([80.0]), s)
+    sampled = np.asarray(clipped[None] + upd.eps)
+    assert np.all(np.abs(sampled) <= u_max + 1e-12)
+    assert np.all(np.abs(np.asarray(upd.us)) <= u_max + 1e-12)
+    res = solve(problem, x0, us, jax.random.key(5), s)
+    assert np.all(np.abs(np.asarray(res.us)) <= u_max + 1e-12)
+
+
+# ---- a convex problem: descent and convergence to the LQR optimum --------------------------
+
+
+def test_tiny_noise_update_is_a_descent_step():
+    problem = double_integrator()
+    x0 = jnp.array([1.0, 0.0])
+    us = jnp.zeros((H_DI, 1))
+    sigma = 1e-4
+    s = mppi.MPPISettings(samples=256, sigma=sigma, temperature=sigma**2, keep_nominal=True)
+    eps = mppi.sample_noise(jax.random.key(0), s, (256, H_DI, 1), jnp.array([sigma]))
+    eps = eps.at[0].set(0.0)
+    upd = update(problem, x0, us, eps, jnp.array([sigma]), s)
+    J = jax.jit(lambda u: problem.total_cost(problem.rollout(x0, u), u))
+    grad = jax.jit(jax.grad(J))(us)
+    step = upd.us - us
+    cosine = float(jnp.sum(step * grad) / (jnp.linalg.norm(step) * jnp.linalg.norm(grad)))
+    assert cosine < -0.5
+    assert float(J(upd.us)) < float(J(us))
+
+
+def test_converges_to_the_lqr_optimum_on_a_linear_quadratic_problem():
+    problem = double_integrator()
+    x0 = jnp.array([1.0, 0.0])
+    us_opt, J_opt = lqr_reference(x0)
+    s = mppi.MPPISettings(
+        samples=256,
+        iterations=60,
+        sigma=1.0,
+        temperature=0.1,
+        relative_temperature=True,
+        sigma_decay=0.9,
+        keep_nominal=True,
+        control_cost=0.0,
+    )
+    res = solve(problem, x0, jnp.zeros((H_DI, 1)), jax.random.key(0), s)
+    assert (float(res.cost) - J_opt) / J_opt < 1e-6
+    np.testing.assert_allclose(res.us, us_opt, atol=5e-3)
+
+
+def test_control_term_shifts_the_fixed_point_to_R_plus_lambda_over_two_sigma_squared():
+    """The information-theoretic term is the gradient of (lambda/2) u^T Sigma^-1 u: with it,
+    the MPPI fixed point is the LQR optimum for R + lambda / (2 sigma^2)."""
+    problem = double_integrator()
+    x0 = jnp.array([1.0, 0.0])
+    sigma, lam = 0.5, 0.02
+    us_opt, _ = lqr_reference(x0, R=R_DI + lam / (2 * sigma**2))
+    us_plain, _ = lqr_reference(x0)
+    s = mppi.MPPISettings(samples=256, iterations=60, sigma=sigma, temperature=lam)
+    us = jnp.zeros((H_DI, 1))
+    key = jax.random.key(1)
+    for _ in range(3):
+        key, sub = jax.random.split(key)
+        us = solve(problem, x0, us, sub, s).us
+    err = float(jnp.abs(us - us_opt).max())
+    assert err < 0.5 * float(jnp.abs(us_plain - us_opt).max())
+
+
+# ---- the cost S_k ---------------------------------------------------------------------------
+
+
+def test_sample_costs_include_the_control_term_by_hand():
+    problem = double_integrator(terminal_scale=3.0)
+    problem = replace(problem, horizon=2)
+    x0 = jnp.array([1.0, -0.5])
+    us = jnp.array([[0.3], [-0.2]])
+    eps = jnp.array([[[0.1], [0.2]], [[-0.4], [0.0]], [[0.0], [0.0]]])
+    sigma, lam, gamma = 0.7, 0.5, 0.3
+    s = mppi.MPPISettings(samples=3, sigma=sigma, temperature=lam, control_cost=gamma)
+    upd = update(problem, x0, us, eps, jnp.array([sigma]), s)
+    A, B, Q, R = np.asarray(A_DI), np.asarray(B_DI), np.asarray(Q_DI), R_DI
+    expected = []
+    for k in range(3):
+        v = np.asarray(us + eps[k])
+        x, S = np.asarray(x0), 0.0
+        for t in range(2):
+            S += x @ (Q * x) + R * v[t, 0] ** 2
+            x = A @ x + B @ v[t]
+        S += 3.0 * x @ (Q * x)
+        S += gamma * lam * np.sum(np.asarray(us) * np.asarray(eps[k]) / sigma**2)
+        expected.append(S)
+    np.testing.assert_allclose(upd.costs, expected, rtol=1e-13)
+
+
+# ---- NaN-producing samples ------------------------------------------------------------------
+
+
+def fragile_problem(horizon=3) -> Problem:
+    cost = TrackingCost(Q=jnp.array([1.0]), R=0.1, target=jnp.zeros(1), angle_indices=())
+    return Problem(FragileSystem(), cost, horizon, None)
+
+
+def test_nan_samples_get_zero_weight_and_never_nan_controls():
+    problem = fragile_problem()
+    x0 = jnp.array([0.5])
+    us = jnp.zeros((3, 1))
+    eps = jnp.stack([jnp.full((3, 1), v) for v in (0.0, 0.5, -0.5, 2.0, 3.0)])
+    s = mppi.MPPISettings(samples=5, sigma=1.0, temperature=1.0)
+    upd = update(problem, x0, us, eps, jnp.array([1.0]), s)
+    w = np.asarray(upd.weights)
+    assert np.all(np.isinf(np.asarray(upd.costs)[3:]))
+    np.testing.assert_array_equal(w[3:], 0.0)
+    assert w.sum() == pytest.approx(1.0)
+    assert np.all(np.isfinite(np.asarray(upd.us)))
+    res = solve(problem, x0, us, jax.random.key(0), replace(s, sigma=5.0))
+    assert np.all(np.isfinite(np.asarray(res.us)))
+
+
+def test_all_samples_nan_keeps_the_nominal_and_reports_divergence():
+    problem = fragile_problem()
+    us = jnp.full((3, 1), 2.0)  # the nominal itself is NaN, and so is every sample near it
+    s = mppi.MPPISettings(samples=5, sigma=1e-3, temperature=1.0)
+    res = solve(problem, jnp.array([0.5]), us, jax.random.key(0), s)
+    np.testing.assert_array_equal(res.us, us)
+    assert int(res.status) == Status.DIVERGED
+    assert float(res.effective_samples) == 0.0
+    res = solve(problem, jnp.array([0.5]), jnp.full((3, 1), jnp.nan), jax.random.key(0), s)
+    assert np.all(np.isfinite(np.asarray(res.us)))
+
+
+# ---- traced settings: no recompilation -------------------------------------------------------
+
+
+def test_no_recompilation_when_sigma_or_lambda_change(pendulum_problem):
+    traces = []
+
+    @jax.jit
+    def counted(problem, x0, us, key, settings):
+        traces.append(1)
+        return mppi.solve(problem, x0, us, key, settings)
+
+    x0 = jnp.array(HANGING)
+    us = jnp.zeros((10, 1))
+    base = mppi.MPPISettings(samples=32)
+    for sigma, lam in [(80.0, 0.1), (8.0, 2.0), (1.0, 1e-3)]:
+        s = replace(base, sigma=sigma, temperature=lam, sigma_decay=0.7, control_cost=0.5)
+        counted(pendulum_problem, x0, us, jax.random.key(0), s).us.block_until_ready()
+    assert len(traces) == 1
+
+
+# ---- LQR at the target: Riccati value, terminal cost, hand-over ------------------------------
+
+
+def test_dare_matches_a_long_finite_horizon_riccati_recursion():
+    Qm, Rm = jnp.diag(Q_DI), jnp.array([[R_DI]])
+    K, P, residual = jax.jit(dare)(A_DI, B_DI, Qm, Rm)
+    K_fh, P_fh = lqr_gains(A_DI, B_DI, Qm, Rm, Qm, horizon=2000)
+    np.testing.assert_allclose(P, P_fh[0], rtol=1e-9)
+    np.testing.assert_allclose(K, K_fh[0], rtol=1e-9)
+    assert float(residual) < 1e-10
+
+
+def test_lqr_at_target_uses_autodiff_of_the_problem():
+    lqr = lqr_at_target(double_integrator())
+    np.testing.assert_allclose(lqr.A, A_DI, atol=1e-14)
+    np.testing.assert_allclose(lqr.B, B_DI, atol=1e-14)
+    np.testing.assert_allclose(lqr.Q, jnp.diag(Q_DI), atol=1e-14)
+    np.testing.assert_allclose(lqr.R, [[R_DI]], atol=1e-14)
+
+
+def test_pendulum_lqr_stabilises_the_upright_model():
+    dyn = Discretization(CartDoublePendulum(), 0.05, "rk4")
+    problem = Problem(dyn, TrackingCost(Q=jnp.array(PAPER_Q), R=PAPER_R), 10, None)
+    lqr = lqr_at_target(problem)
+    assert np.max(np.abs(np.linalg.eigvals(lqr.A))) > 1.2  # upright is unstable
+    assert np.max(np.abs(np.linalg.eigvals(lqr.A - lqr.B @ lqr.K))) < 1.0
+
+
+def test_value_terminal_cost_replaces_or_adds_to_the_cost_terminal():
+    problem = double_integrator()
+    P = jnp.array([[2.0, 0.5], [0.5, 1.0]])
+    x = jnp.array([0.3, -0.7])
+    s = mppi.MPPISettings(value_matrix=P, value_weight=2.0, cost_terminal_weight=0.0)
+    assert float(mppi.terminal_cost(problem, s, x)) == pytest.approx(2.0 * float(x @ P @ x))
+    s = replace(s, cost_terminal_weight=1.0)
+    expected = 2.0 * float(x @ P @ x) + float(problem.cost.terminal(x))
+    assert float(mppi.terminal_cost(problem, s, x)) == pytest.approx(expected)
+
+
+def test_handover_inside_the_region_returns_the_lqr_plan():
+    problem = double_integrator(u_max=50.0)
+    lqr = lqr_at_target(problem)
+    s = mppi.MPPISettings(
+        samples=64,
+        sigma=1.0,
+        temperature=0.1,
+        handover=True,
+        handover_level=1.0,
+        value_matrix=lqr.P,
+        lqr_gain=lqr.K,
+    )
+    x_in = jnp.array([0.01, 0.0])
+    res = solve(problem, x_in, jnp.zeros((H_DI, 1)), jax.random.key(0), s)
+    assert bool(res.handover) and np.isnan(float(res.effective_samples))
+    np.testing.assert_allclose(res.us[0], -lqr.K @ x_in, rtol=1e-12)
+    x_out = jnp.array([5.0, 0.0])
+    res = solve(problem, x_out, jnp.zeros((H_DI, 1)), jax.random.key(0), s)
+    assert not bool(res.handover) and 1.0 <= float(res.effective_samples) <= 64
+
+
+def test_error_limit_clips_the_error_seen_by_value_and_lqr():
+    problem = double_integrator(u_max=1e3)
+    lqr = lqr_at_target(problem)
+    s = mppi.MPPISettings(
+        value_matrix=lqr.P, lqr_gain=lqr.K, error_limit=jnp.array([0.5, jnp.inf])
+    )
+    far, edge = jnp.array([40.0, 0.3]), jnp.array([0.5, 0.3])
+    np.testing.assert_array_equal(mppi.error(problem, s, far), edge)
+    assert float(mppi.value(problem, s, far)) == pytest.approx(float(edge @ lqr.P @ edge))
+
+
+def test_region_level_matches_the_known_region_of_a_scalar_unstable_system():
+    """x+ = 1.2 x + u with |u| <= 1: the clipped LQR brings x back iff |x| < 1 / 0.2 = 5,
+    i.e. V = P x^2 < 25 P.  Without the limit every level converges (top of the range)."""
+    cost = TrackingCost(Q=jnp.array([1.0]), R=0.1, target=jnp.zeros(1), angle_indices=())
+    problem = Problem(LinearSystem(jnp.array([[1.2]]), jnp.array([[1.0]])), cost, 5, 1.0)
+    lqr = lqr_at_target(problem)
+    level = jax.jit(region_level, static_argnames=("samples", "steps", "bisections"))
+    c = float(level(problem, lqr, jax.random.key(0), samples=8))
+    exact = 25.0 * float(lqr.P[0, 0])
+    assert 0.9 * exact < c <= exact * (1 + 1e-9)
+    free = replace(problem, u_max=None)
+    top = float(level(free, lqr, jax.random.key(0), samples=8, level_range=(1e-3, 1e3)))
+    assert top == pytest.approx(1e3, rel=1e-6)
+
+
+def test_energy_shaping_adds_the_squared_energy_error(pendulum_problem):
+    x = jnp.array([0.1, 0.5, 2.0, -1.0, 2.5, 0.3])
+    u = jnp.array([1.5])
+    s = mppi.MPPISettings(energy_shaping=True, energy_weight=7.0)
+    model = pendulum_problem.dynamics.system
+    E_err = float(model.energy(x) - model.energy(jnp.zeros(6)))
+    expected = float(pendulum_problem.cost.stage(x, u)) + 7.0 * E_err**2
+    assert float(mppi.stage_cost(pendulum_problem, s, x, u)) == pytest.approx(expected)
+    assert E_err < 0.0  # below the upright energy
+
+
+def test_paper_preset_mppi_is_the_papers():
+    config = apply_overrides(get_preset("paper"), {"controller": "mppi"})
+    ctrl = build_controller(config)
+    s = ctrl.settings
+    assert (s.samples, s.iterations, ctrl.problem.horizon) == (100, 1, 10)
+    assert (s.sigma, s.temperature, s.control_cost) == (80.0, 0.1, 1.0)
+    assert not (s.keep_nominal or s.relative_temperature or s.handover or s.energy_shaping)
+    assert s.value_matrix is None and s.noise_smoothing == 0.0 and s.sigma_decay == 1.0
+    assert np.isinf(float(ctrl.problem.bound[0]))
+
+
+# ---- slow: the default preset swings up and holds ------------------------------------------
+
+
+@pytest.mark.slow
+def test_default_preset_mppi_swings_up_from_hanging_and_holds():
+    config = apply_overrides(get_preset("default"), {"controller": "mppi"})
+    ctrl, plant = build_controller(config), build_plant(config)
+    out = jax.jit(lambda key: simulate(ctrl, plant, jnp.array(HANGING), 200, key))(
+        jax.random.key(0)
+    )
+    states = np.asarray(out.states)
+    err = np.asarray(goal_error(states))
+    assert np.all(np.isfinite(states))
+    assert np.all(np.abs(np.asarray(out.controls)) <= config.u_max + 1e-9)
+    first = int(np.flatnonzero(err < 0.2)[0])
+    assert np.all(err[first:] < 0.2), "reached the goal but did not hold it"
+    assert abs(states[-1, 0]) < 0.05
+    assert err[-1] < 0.01
