@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 from swingup.config import Config, CostConfig, DDPConfig, ModelConfig, MPPIConfig, PlantConfig
@@ -56,6 +57,14 @@ def default() -> Config:
       (a warm step needs 2-5), and a small random initial plan (uniform +-1 N) at step 0:
       exactly at the hanging equilibrium with zero controls the gradient vanishes by
       symmetry and the solver would never leave it.
+    - MPPI (what FINDINGS.md and our sweeps found to work): a 0.75 s horizon whose
+      terminal cost is the Riccati value of the LQR at the top (a long sampled open-loop
+      plan cannot even balance: the fast pole ~10 rad/s makes it too noisy); an energy
+      shaping term 1000 (E - E*)^2 to guide the swing; 256 time-correlated samples
+      (beta = 0.8), sigma = 8 N shrinking by half over 3 refinements, the nominal always a
+      sample, temperature relative to the spread of sample costs; the LQR takes over
+      inside its region (dx^T P dx < 500) and hands back to MPPI when the error grows; the
+      value sees the cart error clipped to +-0.4 m so a far cart does not swamp it.
     """
     return Config(
         preset="default",
@@ -72,14 +81,22 @@ def default() -> Config:
         ),
         ddp=DDPConfig(max_iterations=20, init_scale=1.0),
         mppi=MPPIConfig(
+            horizon=15,
             samples=256,
-            sigma=8.0,
-            temperature=0.1,
             iterations=3,
+            sigma=8.0,
+            sigma_decay=0.5,
+            noise_smoothing=0.8,
             keep_nominal=True,
             relative_temperature=True,
-            noise_smoothing=0.8,
-            sigma_decay=0.5,
+            temperature=0.003,
+            control_cost=0.0,
+            cost_terminal_weight=0.0,
+            value_weight=1.0,
+            handover=True,
+            handover_level=500.0,
+            energy_weight=1000.0,
+            error_limit=[0.4, 0.4, math.inf, math.inf, math.inf, math.inf],
         ),
     )
 

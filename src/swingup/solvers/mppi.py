@@ -97,6 +97,7 @@ class MPPISettings:
     value_matrix: jax.Array | None = None
     lqr_gain: jax.Array | None = None
     error_limit: jax.Array | None = None
+    region_limit: jax.Array | None = None
 
 
 class MPPIResult(NamedTuple):
@@ -166,13 +167,23 @@ def plan_cost(problem: Problem, settings: MPPISettings, xs: jax.Array, us: jax.A
     return jnp.sum(running) + terminal_cost(problem, settings, xs[-1])
 
 
+def in_region(problem: Problem, settings: MPPISettings, x: jax.Array) -> jax.Array:
+    """True where the hand-over LQR acts: ``V(x) < handover_level``, with the error further
+    clipped to ``+-region_limit`` (n,) when given (directions in which the LQR tolerates
+    large errors, e.g. a displaced or moving cart, then do not keep it from acting)."""
+    dx = error(problem, settings, x)
+    if settings.region_limit is not None:
+        dx = jnp.clip(dx, -settings.region_limit, settings.region_limit)
+    return dx @ settings.value_matrix @ dx < settings.handover_level
+
+
 def _policy(problem: Problem, settings: MPPISettings, x: jax.Array, v: jax.Array) -> jax.Array:
     """The control a rollout applies: ``v``, or with ``handover`` the LQR feedback
-    ``clip(-K dx)`` wherever ``V(x) < handover_level``."""
+    ``clip(-K dx)`` wherever ``in_region(x)``."""
     if not settings.handover:
         return v
     u_lqr = problem.clip(-settings.lqr_gain @ error(problem, settings, x))
-    return jnp.where(value(problem, settings, x) < settings.handover_level, u_lqr, v)
+    return jnp.where(in_region(problem, settings, x), u_lqr, v)
 
 
 def _energy_error(problem: Problem, x: jax.Array) -> jax.Array:
@@ -292,7 +303,7 @@ def solve(
             nan = jnp.asarray(jnp.nan)
             return xs, us, nan, nan
 
-        inside = value(problem, s, x0) < s.handover_level
+        inside = in_region(problem, s, x0)
         xs, us, ess, best = jax.lax.cond(inside, handed_over, sampled, us)
     else:
         inside = jnp.asarray(False)
