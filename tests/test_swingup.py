@@ -20,9 +20,7 @@ def run_batch(preset: str, x0s, seeds=(0,), **overrides):
     plus the stacked trajectories."""
     config = apply_overrides(get_preset(preset), overrides)
     controller, plant = build_controller(config), build_plant(config)
-    episode = jax.jit(
-        jax.vmap(lambda x0, key: simulate(controller, plant, x0, config.steps, key))
-    )
+    episode = jax.jit(jax.vmap(lambda x0, key: simulate(controller, plant, x0, config.steps, key)))
     results = []
     for seed in seeds:
         keys = jax.random.split(jax.random.key(seed), len(x0s))
@@ -60,9 +58,7 @@ def test_paper_preset_reaches_goal_from_all_paper_states(controller):
 @pytest.mark.parametrize("controller", ["ilqr", "ddp"])
 def test_paper_preset_with_horizon_15_holds_from_all_paper_states(controller):
     """The smallest change that makes the paper's DDP hold the goal: horizon 10 -> 15."""
-    results, _ = run_batch(
-        "paper", PAPER_STATES, seeds=(0, 1), controller=controller, horizon=15
-    )
+    results, _ = run_batch("paper", PAPER_STATES, seeds=(0, 1), controller=controller, horizon=15)
     for m in results:
         assert m["stayed_at_goal"], m
 
@@ -147,3 +143,18 @@ def test_force_limit_is_never_exceeded_in_closed_loop():
     results, tr = run_batch("paper", PAPER_STATES[2:], controller="ddp", u_max=25.0, steps=60)
     assert float(jnp.max(jnp.abs(tr.controls))) <= 25.0 + 1e-9
     assert results[0]["max_abs_u"] > 20.0  # the limit is active
+
+
+def test_default_preset_mppi_swings_up_holds_and_returns_the_cart():
+    results, tr = run_batch("default", PAPER_STATES, controller="mppi")
+    for m in results:
+        assert m["stayed_at_goal"] and abs(m["final_cart_position"]) < 0.05, m
+    assert float(jnp.max(jnp.abs(tr.controls))) <= 30.0 + 1e-9
+
+
+def test_paper_preset_mppi_fails_as_reported():
+    """The paper's own MPPI settings (sigma = 80 N, no force limit, no control cost,
+    H = 10) never hold the goal on its pendulum; forces reach hundreds of newtons."""
+    results, _ = run_batch("paper", PAPER_STATES, seeds=(0, 1), controller="mppi")
+    assert not any(m["stayed_at_goal"] for m in results)
+    assert min(m["max_abs_u"] for m in results) > 100.0
