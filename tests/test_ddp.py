@@ -9,8 +9,6 @@ and every call with the same problem structure and the same static settings
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -22,6 +20,7 @@ from swingup.costs import TrackingCost
 from swingup.problem import Problem
 from swingup.solvers import ddp
 from swingup.solvers.lqr import lqr_gains, lqr_rollout, riccati_cost
+from swingup.systems.linear import LinearSystem
 
 Status = ddp.Status
 solve = jax.jit(ddp.solve)
@@ -57,26 +56,6 @@ def assert_consistent(problem: Problem, x0, sol: ddp.Solution) -> None:
 
 
 # ---- a linear system with a quadratic cost: the LQR reference ------------------------------
-
-
-@jax.tree_util.register_dataclass
-@dataclass(frozen=True)
-class LinearSystem:
-    """x_{k+1} = A x_k + B u_k; a discrete ``dynamics`` object for ``Problem``."""
-
-    A: jax.Array
-    B: jax.Array
-
-    @property
-    def state_dim(self) -> int:
-        return self.A.shape[0]
-
-    @property
-    def control_dim(self) -> int:
-        return self.B.shape[1]
-
-    def step(self, x, u):
-        return self.A @ x + self.B @ u
 
 
 N_LIN, M_LIN, H_LIN = 4, 2, 15

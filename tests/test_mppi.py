@@ -29,30 +29,11 @@ from swingup.solvers import mppi
 from swingup.solvers.lqr import lqr_gains, lqr_rollout
 from swingup.solvers.lqr_terminal import dare, lqr_at_target, region_level
 from swingup.status import Status
+from swingup.systems.linear import LinearSystem
 
 solve = jax.jit(mppi.solve)
 update = jax.jit(mppi.update)
 plan_cost = jax.jit(mppi.plan_cost)
-
-
-@jax.tree_util.register_dataclass
-@dataclass(frozen=True)
-class LinearSystem:
-    """x_{k+1} = A x_k + B u_k (a discrete ``dynamics`` for ``Problem``)."""
-
-    A: jax.Array
-    B: jax.Array
-
-    @property
-    def state_dim(self) -> int:
-        return self.A.shape[0]
-
-    @property
-    def control_dim(self) -> int:
-        return self.B.shape[1]
-
-    def step(self, x, u):
-        return self.A @ x + self.B @ u
 
 
 @jax.tree_util.register_dataclass
@@ -392,9 +373,7 @@ def test_handover_inside_the_region_returns_the_lqr_plan():
 def test_error_limit_clips_the_error_seen_by_value_and_lqr():
     problem = double_integrator(u_max=1e3)
     lqr = lqr_at_target(problem)
-    s = mppi.MPPISettings(
-        value_matrix=lqr.P, lqr_gain=lqr.K, error_limit=jnp.array([0.5, jnp.inf])
-    )
+    s = mppi.MPPISettings(value_matrix=lqr.P, lqr_gain=lqr.K, error_limit=jnp.array([0.5, jnp.inf]))
     far, edge = jnp.array([40.0, 0.3]), jnp.array([0.5, 0.3])
     np.testing.assert_array_equal(mppi.error(problem, s, far), edge)
     assert float(mppi.value(problem, s, far)) == pytest.approx(float(edge @ lqr.P @ edge))
