@@ -1,0 +1,213 @@
+"""Drawing the cart double pendulum: one frame on a matplotlib Axes, or as an RGB array.
+
+Kinematics (the same as the Lagrangian behind paper eq. 2, see
+``swingup.systems.cart_double_pendulum``): with the cart's pivot at ``(p, 0)`` and the
+absolute angles measured from the upward vertical (upright 0, hanging pi),
+
+    joint = (p + L1 sin th1, L1 cos th1),
+    tip   = joint + (L2 sin th2, L2 cos th2).
+
+So a positive angle leans a rod towards +p, and the centre of mass of rod i is the
+midpoint of its two ends (uniform rods) -- which gives the model's mass matrix D(q).
+
+    fig = Figure(); FigureCanvasAgg(fig); ax = fig.add_subplot()
+    artist = PendulumArtist(ax, CartDoublePendulum())
+    artist.update(x, u=3.0, t=0.25)          # returns the changed artists (for blitting)
+    frame = render_rgb(CartDoublePendulum(), x)   # (360, 480, 3) uint8
+
+Everything works on the Agg canvas; nothing uses pyplot's global state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import FancyArrowPatch, Rectangle
+
+_ROD_COLORS = ("tab:blue", "tab:orange")
+_CART_COLOR = "0.35"
+_FORCE_COLOR = "tab:red"
+#: Default arrow length: this force [N] draws an arrow as long as 0.6 (L1 + L2).
+_REFERENCE_FORCE = 30.0
+
+
+def rod_points(system, x) -> np.ndarray:
+    """Pivot, joint and tip of the two rods for a state ``x`` (6,): array (3, 2) of (x, y) [m].
+
+    Matches the model's kinematics: joint = pivot + L1 (sin th1, cos th1), tip = joint +
+    L2 (sin th2, cos th2), pivot = (p, 0).
+    """
+    x = np.asarray(x, dtype=float)
+    if x.shape != (6,):
+        raise ValueError(f"state must have shape (6,), got {x.shape}")
+    L1, L2 = float(system.L1), float(system.L2)
+    p, th1, th2 = x[0], x[2], x[4]
+    pivot = np.array([p, 0.0])
+    joint = pivot + L1 * np.array([np.sin(th1), np.cos(th1)])
+    tip = joint + L2 * np.array([np.sin(th2), np.cos(th2)])
+    return np.stack([pivot, joint, tip])
+
+
+def _force_value(u) -> float:
+    if u is None:
+        return 0.0
+    value = np.asarray(u, dtype=float).reshape(-1)
+    return float(value[0]) if value.size else 0.0
+
+
+class PendulumArtist:
+    """Draws the cart, both rods, an optional time stamp and the applied force as an arrow
+    on a matplotlib Axes.
+
+    - ``track_limit`` [m]: the view spans the track ``[-track_limit, track_limit]`` (end
+      stops drawn) plus the rods.  With ``None`` the view is a fixed-width window that
+      scrolls with the cart (ground ticks every 0.5 m show the motion); ``update`` then also
+      changes the axes limits, so redraw the whole figure instead of blitting.
+    - ``force_scale`` [m/N]: arrow length per newton; by default 30 N draws an arrow
+      0.6 (L1 + L2) long.
+    """
+
+    def __init__(
+        self,
+        ax: Axes,
+        system,
+        track_limit: float | None = None,
+        force_scale: float | None = None,
+    ):
+        if track_limit is not None and not (np.isfinite(track_limit) and track_limit > 0):
+            raise ValueError(f"track_limit must be a positive number of metres, got {track_limit}")
+        if force_scale is not None and not (np.isfinite(force_scale) and force_scale > 0):
+            raise ValueError(f"force_scale must be a positive number (m/N), got {force_scale}")
+        self.ax = ax
+        self.system = system
+        self.track_limit = track_limit
+        reach = float(system.L1) + float(system.L2)
+        self.reach = reach
+        self.force_scale = force_scale or 0.6 * reach / _REFERENCE_FORCE
+        self.cart_size = (0.3 * reach, 0.15 * reach)
+        self.half_width = 1.6 * reach  # of the scrolling window
+
+        ax.set_yticks([])
+        ax.set_xlabel("cart position [m]")
+        for side in ("left", "right", "top"):
+            ax.spines[side].set_visible(False)
+        if track_limit is None:
+            marks = np.arange(-100.0, 100.25, 0.5)
+            ax.plot(marks, np.zeros_like(marks), "|", color="0.6", ms=8, zorder=0)
+            ax.axhline(0.0, color="0.6", lw=1.0, zorder=0)
+            self._set_view(0.0, self.half_width)
+        else:
+            ax.plot([-track_limit, track_limit], [0.0, 0.0], color="0.6", lw=1.0, zorder=0)
+            for side in (-1.0, 1.0):
+                stop = side * (track_limit + 0.5 * self.cart_size[0])
+                ax.plot([stop, stop], [-0.1 * reach, 0.1 * reach], color="0.3", lw=3, zorder=0)
+            self._set_view(0.0, track_limit + reach)
+
+        w, h = self.cart_size
+        self.cart = Rectangle((-w / 2, -h / 2), w, h, fc=_CART_COLOR, ec="black", zorder=3)
+        ax.add_patch(self.cart)
+        (self.rod1,) = ax.plot(
+            [], [], "-", color=_ROD_COLORS[0], lw=5, solid_capstyle="round", zorder=4
+        )
+        (self.rod2,) = ax.plot(
+            [], [], "-", color=_ROD_COLORS[1], lw=5, solid_capstyle="round", zorder=4
+        )
+        (self.joints,) = ax.plot([], [], "o", color="black", ms=5, zorder=5)
+        self.arrow = FancyArrowPatch(
+            (0.0, 0.0),
+            (0.0, 0.0),
+            arrowstyle="-|>",
+            mutation_scale=15,
+            lw=2.5,
+            color=_FORCE_COLOR,
+            zorder=6,
+        )
+        ax.add_patch(self.arrow)
+        self.force_text = ax.text(
+            0.98,
+            0.97,
+            "",
+            transform=ax.transAxes,
+            ha="right",
+            va="top",
+            fontsize=10,
+            family="monospace",
+            color=_FORCE_COLOR,
+        )
+        self.time_text = ax.text(
+            0.02,
+            0.97,
+            "",
+            transform=ax.transAxes,
+            ha="left",
+            va="top",
+            fontsize=10,
+            family="monospace",
+        )
+
+    def update(self, x, u=None, t=None) -> list:
+        """Move the drawing to state ``x`` (6,) = [p, pd, th1, th1d, th2, th2d] (absolute
+        angles from upright), force ``u`` [N] (scalar or (1,)) and time ``t`` [s].
+        Returns the artists that changed (for ``FuncAnimation(blit=True)``)."""
+        points = rod_points(self.system, x)
+        pivot, joint, tip = points
+        p = pivot[0]
+        w, h = self.cart_size
+        self.cart.set_xy((p - w / 2, -h / 2))
+        self.rod1.set_data([pivot[0], joint[0]], [pivot[1], joint[1]])
+        self.rod2.set_data([joint[0], tip[0]], [joint[1], tip[1]])
+        self.joints.set_data(points[:, 0], points[:, 1])
+
+        force = _force_value(u)
+        visible = u is not None and np.isfinite(force) and force != 0.0
+        self.arrow.set_visible(visible)
+        self.force_text.set_visible(u is not None and np.isfinite(force))
+        if visible:
+            # Start at the cart's edge on the side the force points away from: it pushes.
+            start = p - np.sign(force) * w / 2
+            self.arrow.set_positions((start - force * self.force_scale, 0.0), (start, 0.0))
+        self.force_text.set_text(f"u = {force:+.1f} N" if u is not None else "")
+
+        self.time_text.set_text(f"t = {float(t):5.2f} s" if t is not None else "")
+        changed = [
+            self.cart,
+            self.rod1,
+            self.rod2,
+            self.joints,
+            self.arrow,
+            self.force_text,
+            self.time_text,
+        ]
+        if (
+            self.track_limit is None
+            and abs(p - np.mean(self.ax.get_xlim())) > 0.3 * self.half_width
+        ):
+            self._set_view(p, self.half_width)
+        return changed
+
+    def _set_view(self, center: float, half_x: float) -> None:
+        """Limits spanning at least ``center +- half_x`` and +-1.15 (L1 + L2) vertically,
+        widened in one direction so that a metre is as long across as it is up."""
+        fig_w, fig_h = self.ax.figure.get_size_inches()
+        box = self.ax.get_position()
+        box_aspect = (box.height * fig_h) / (box.width * fig_w)  # height / width
+        half_y = 1.15 * self.reach
+        half_x, half_y = max(half_x, half_y / box_aspect), max(half_y, half_x * box_aspect)
+        self.ax.set_xlim(center - half_x, center + half_x)
+        self.ax.set_ylim(-half_y, half_y)
+
+
+def render_rgb(system, x, u=None, t=None, size=(480, 360), track_limit=None) -> np.ndarray:
+    """One frame as an RGB image: array (H, W, 3) uint8 for ``size = (W, H)`` pixels."""
+    width, height = (int(v) for v in size)
+    if width < 16 or height < 16:
+        raise ValueError(f"size must be at least (16, 16) pixels, got {size}")
+    dpi = 100
+    fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.02, 0.12, 0.96, 0.86))
+    PendulumArtist(ax, system, track_limit=track_limit).update(x, u, t)
+    canvas.draw()
+    return np.array(canvas.buffer_rgba())[..., :3].copy()

@@ -1,0 +1,86 @@
+"""Drawing and animation: the picture matches the model's kinematics, frames have the
+promised shape, and animation files are written in the requested format."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import to_rgb
+from matplotlib.figure import Figure
+
+from swingup.drawing import PendulumArtist, render_rgb, rod_points
+from swingup.systems import CartDoublePendulum
+
+MODEL = CartDoublePendulum()
+BLUE = np.array(to_rgb("tab:blue")) * 255  # rod 1
+ORANGE = np.array(to_rgb("tab:orange")) * 255  # rod 2
+
+
+def _mask(image: np.ndarray, color: np.ndarray) -> np.ndarray:
+    return np.abs(image.astype(float) - color).sum(axis=-1) < 40
+
+
+@pytest.mark.parametrize("x", [[0.3, -0.7, 0.4, 1.2, -2.0, 0.5], [-1.0, 2.0, 3.0, -0.4, 1.0, 3.0]])
+def test_rod_points_give_the_models_energy(x):
+    """Uniform rods whose ends are ``rod_points`` have the kinetic energy 1/2 qd^T D(q) qd
+    and the potential f1 cos th1 + f2 cos th2 of the model: the drawing is the physics."""
+    model = CartDoublePendulum(m0=1.5, m1=0.5, m2=0.75, L1=0.5, L2=0.75)
+    x = np.asarray(x)
+    v = np.zeros(6)
+    v[[0, 2, 4]] = x[[1, 3, 5]]
+    h = 1e-6
+    points = rod_points(model, x)
+    velocity = (rod_points(model, x + h * v) - rod_points(model, x - h * v)) / (2 * h)
+    com, com_v = (points[:-1] + points[1:]) / 2, (velocity[:-1] + velocity[1:]) / 2
+    masses, lengths, rates = np.array([0.5, 0.75]), np.array([0.5, 0.75]), x[[3, 5]]
+    kinetic = 0.5 * 1.5 * x[1] ** 2 + np.sum(
+        0.5 * masses * np.sum(com_v**2, axis=1) + 0.5 * masses * lengths**2 / 12 * rates**2
+    )
+    potential = np.sum(masses * model.g * com[:, 1])
+    assert kinetic + potential == pytest.approx(float(model.energy(x)), rel=1e-6)
+
+
+def test_render_rgb_shape_and_dtype():
+    image = render_rgb(MODEL, np.zeros(6), size=(321, 203))
+    assert image.shape == (203, 321, 3) and image.dtype == np.uint8
+    assert image.flags["C_CONTIGUOUS"]
+
+
+@pytest.mark.parametrize(("angle", "above"), [(0.0, True), (np.pi, False)])
+def test_rods_are_drawn_where_the_state_puts_them(angle, above):
+    """Upright rods are drawn above the track, hanging ones below; rod 2 beyond rod 1."""
+    image = render_rgb(MODEL, np.array([0.0, 0.0, angle, 0.0, angle, 0.0]))
+    rows1 = np.flatnonzero(_mask(image, BLUE).any(axis=1))
+    rows2 = np.flatnonzero(_mask(image, ORANGE).any(axis=1))
+    assert rows1.size > 20 and rows2.size > 20
+    track_row = image.shape[0] // 2  # the view is centred on the track vertically
+    if above:
+        assert rows2.mean() < rows1.mean() < track_row
+    else:
+        assert rows2.mean() > rows1.mean() > track_row
+
+
+def test_leaning_rod_and_force_arrow_sides():
+    """th1 > 0 leans rod 1 towards +p (right); a positive force's arrow pushes from the left."""
+    image = render_rgb(MODEL, np.array([0.0, 0.0, 0.6, 0.0, 0.6, 0.0]), u=20.0, t=0.5)
+    columns = np.flatnonzero(_mask(image, ORANGE).any(axis=0))
+    red = np.flatnonzero(_mask(image, np.array(to_rgb("tab:red")) * 255)[150:210].any(axis=0))
+    centre = image.shape[1] / 2
+    assert columns.mean() > centre + 20
+    assert red.size and red.mean() < centre
+
+
+def test_update_returns_the_changed_artists_and_scrolls_with_the_cart():
+    fig = Figure()
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    artist = PendulumArtist(ax, MODEL)
+    changed = artist.update(np.array([5.0, 0, 0.1, 0, 0.2, 0]), u=1.0, t=0.0)
+    assert artist.rod1 in changed and artist.arrow in changed
+    lo, hi = ax.get_xlim()
+    assert lo < 5.0 < hi  # the window followed the cart
+    fixed = PendulumArtist(fig.add_subplot(), MODEL, track_limit=2.0)
+    assert fixed.ax.get_xlim()[0] <= -2.0 and fixed.ax.get_xlim()[1] >= 2.0
+    with pytest.raises(ValueError, match="track_limit"):
+        PendulumArtist(fig.add_subplot(), MODEL, track_limit=-1.0)
