@@ -1,0 +1,19 @@
+"""MuJoCo as the closed-loop plant (optional extra ``swingup[mujoco]``).
+
+    from swingup.mujoco import MuJoCoPlant
+    plant = MuJoCoPlant.from_system(CartDoublePendulum(), dt=0.05, substeps=10)
+    x_next = plant.step(x, u)
+
+``swingup run --plant mujoco`` (or ``plant.engine = "mujoco"``) runs the closed loop
+against it; ``--plant mujoco-gym`` against Gymnasium's own ``inverted_double_pendulum.xml``.
+"""
+
+from swingup.mujoco.model import (
+    cart_double_pendulum_mjcf,
+    from_mujoco,
+    gymnasium_mjcf,
+    to_mujoco,
+)
+from swingup.mujoco.plant import MuJoCoPlant
+
+__all__ = ["MuJoCoPlant", "cart_double_pendulum_mjcf", "from_mujoco", "gymnasium_mjcf", "to_mujoco"]

@@ -1,0 +1,115 @@
+"""The MuJoCo plant: the generated MJCF is swingup's mechanism, and MuJoCo's integrator
+agrees with swingup's to integrator accuracy.
+
+Cross-check figure: both sides run classical RK4 at 5 ms on the same equations, so over
+3 s (60 control steps of 50 ms, random forces of 5 N standard deviation) from four
+states (hanging, near upright, two fast tumbling states) the states agree to 1e-8
+(measured: about 1e-11; the chaotic tumbling states amplify round-off the most).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+from swingup import CartDoublePendulum, ConfigError, Discretization  # noqa: E402
+from swingup.mujoco import (  # noqa: E402
+    MuJoCoPlant,
+    cart_double_pendulum_mjcf,
+    from_mujoco,
+    to_mujoco,
+)
+
+from conftest import HEAVY_PARAMS, random_states  # noqa: E402
+
+CROSS_CHECK_TOLERANCE = 1e-8
+STARTS = np.array(
+    [
+        [0.0, 0.0, np.pi, 0.0, np.pi, 0.0],
+        [0.1, 0.0, 0.05, 0.0, -0.03, 0.0],
+        [0.3, -1.0, 2.0, 6.0, -1.0, -7.0],
+        [-0.5, 2.0, -2.5, -4.0, 1.5, 8.0],
+    ]
+)
+
+
+@pytest.fixture(scope="module", params=["paper", "heavy"])
+def system(request) -> CartDoublePendulum:
+    return CartDoublePendulum() if request.param == "paper" else CartDoublePendulum(**HEAVY_PARAMS)
+
+
+def test_mjcf_has_uniform_rods_with_explicit_inertia_and_no_contacts(system):
+    model = mujoco.MjModel.from_xml_string(cart_double_pendulum_mjcf(system, 0.002))
+    cart, rod1, rod2 = (model.body(name).id for name in ("cart", "rod1", "rod2"))
+    np.testing.assert_allclose(model.body_mass[[cart, rod1, rod2]], [system.m0, system.m1, system.m2])
+    for body, m, L in ((rod1, system.m1, system.L1), (rod2, system.m2, system.L2)):
+        np.testing.assert_allclose(model.body_ipos[body], [0, 0, L / 2])
+        np.testing.assert_allclose(model.body_inertia[body][:2], m * L**2 / 12)
+    np.testing.assert_allclose(model.body_pos[rod2], [0, 0, system.L1])
+    assert model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+    assert not model.jnt_limited.any() and not model.dof_damping.any()
+    assert model.opt.timestep == 0.002 and model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+
+
+def test_state_conversion_round_trips_and_makes_the_second_hinge_relative(rng):
+    x = random_states(rng, 1)[0]
+    qpos, qvel = to_mujoco(x)
+    assert qpos[2] == pytest.approx(x[4] - x[2]) and qvel[2] == pytest.approx(x[5] - x[3])
+    np.testing.assert_allclose(from_mujoco(qpos, qvel), x, rtol=0, atol=1e-15)
+
+
+def test_mujoco_accelerations_equal_the_model_ode(system, rng):
+    plant = MuJoCoPlant.from_system(system, dt=0.05, substeps=10)
+    for x in random_states(rng, 20):
+        u = rng.normal(0.0, 10.0)
+        plant.data.qpos[:], plant.data.qvel[:] = to_mujoco(x)
+        plant.data.ctrl[0] = u
+        mujoco.mj_forward(plant.model, plant.data)
+        f = np.asarray(system.ode(jnp.asarray(x), u))
+        expected = [f[1], f[3], f[5] - f[3]]  # MuJoCo's third acceleration is relative
+        np.testing.assert_allclose(plant.data.qacc, expected, rtol=1e-10, atol=1e-10)
+
+
+def test_mujoco_and_swingup_trajectories_agree_to_integrator_accuracy(system):
+    """3 s of random forces from four states: RK4 at 5 ms on both sides."""
+    plant = MuJoCoPlant.from_system(system, dt=0.05, substeps=10)
+    ours = jax.jit(Discretization(system, 0.05, "rk4", 10).step)
+    forces = np.random.default_rng(7).normal(0.0, 5.0, (len(STARTS), 60, 1))
+    worst = 0.0
+    for x0, us in zip(STARTS, forces, strict=True):
+        a, b = x0.copy(), jnp.asarray(x0)
+        for u in us:
+            a, b = plant.step_numpy(a, u), ours(b, jnp.asarray(u))
+            worst = max(worst, float(np.max(np.abs(a - np.asarray(b)))))
+    assert worst < CROSS_CHECK_TOLERANCE, f"largest state difference {worst:.2e}"
+
+
+def test_plant_step_works_under_jit_and_matches_the_host_step(system):
+    plant = MuJoCoPlant.from_system(system, dt=0.05, substeps=10)
+    x, u = jnp.asarray(STARTS[2]), jnp.array([3.0])
+    jitted = jax.jit(lambda p, x, u: p.step(x, u))(plant, x, u)
+    np.testing.assert_array_equal(np.asarray(jitted), plant.step_numpy(np.asarray(x), [3.0]))
+
+
+def test_gravity_typo_and_inexact_substeps_are_refused(system):
+    with pytest.raises(ConfigError, match="gravity_typo"):
+        MuJoCoPlant.from_system(CartDoublePendulum(gravity_typo=True))
+    with pytest.raises(ConfigError, match="whole multiple"):
+        MuJoCoPlant(cart_double_pendulum_mjcf(system, 0.003), dt=0.05)
+
+
+def test_gymnasium_double_pendulum_is_identified_from_its_file():
+    pytest.importorskip("gymnasium")
+    plant = MuJoCoPlant.gymnasium(dt=0.05)
+    assert plant.substeps == 5 and plant.force_range == (-500.0, 500.0)
+    model = plant.identified_system()
+    capsule = np.pi * 0.045**2 * 0.6 + 4 / 3 * np.pi * 0.045**3  # m^3, density 1000 kg/m^3
+    assert model.m1 == pytest.approx(1000 * capsule) and model.m2 == pytest.approx(model.m1)
+    assert (model.L1, model.L2, model.g) == pytest.approx((0.6, 0.6, 9.81))
+    # the actuator saturates at 500 N: a 10 kN command moves the cart as 500 N does
+    x = np.array([0.0, 0.0, np.pi, 0.0, np.pi, 0.0])
+    np.testing.assert_array_equal(plant.step_numpy(x, [1e4]), plant.step_numpy(x, [500.0]))
