@@ -16,6 +16,8 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
+from conftest import HEAVY_PARAMS, random_states  # noqa: E402
+
 from swingup import CartDoublePendulum, ConfigError, Discretization  # noqa: E402
 from swingup.mujoco import (  # noqa: E402
     MuJoCoPlant,
@@ -23,8 +25,6 @@ from swingup.mujoco import (  # noqa: E402
     from_mujoco,
     to_mujoco,
 )
-
-from conftest import HEAVY_PARAMS, random_states  # noqa: E402
 
 CROSS_CHECK_TOLERANCE = 1e-8
 STARTS = np.array(
@@ -45,7 +45,8 @@ def system(request) -> CartDoublePendulum:
 def test_mjcf_has_uniform_rods_with_explicit_inertia_and_no_contacts(system):
     model = mujoco.MjModel.from_xml_string(cart_double_pendulum_mjcf(system, 0.002))
     cart, rod1, rod2 = (model.body(name).id for name in ("cart", "rod1", "rod2"))
-    np.testing.assert_allclose(model.body_mass[[cart, rod1, rod2]], [system.m0, system.m1, system.m2])
+    masses = model.body_mass[[cart, rod1, rod2]]
+    np.testing.assert_allclose(masses, [system.m0, system.m1, system.m2])
     for body, m, L in ((rod1, system.m1, system.L1), (rod2, system.m2, system.L2)):
         np.testing.assert_allclose(model.body_ipos[body], [0, 0, L / 2])
         np.testing.assert_allclose(model.body_inertia[body][:2], m * L**2 / 12)

@@ -45,7 +45,8 @@ def cart_double_pendulum_mjcf(system, timestep: float = 0.001, integrator: str =
     def rod(m: float, L: float) -> str:
         across = m * L**2 / 12.0
         along = 1e-9 * across  # a thin rod; MuJoCo wants every principal inertia > 0
-        return f'<inertial pos="0 0 {L / 2!r}" mass="{m!r}" diaginertia="{across!r} {across!r} {along!r}"/>'
+        inertia = f"{across!r} {across!r} {along!r}"
+        return f'<inertial pos="0 0 {L / 2!r}" mass="{m!r}" diaginertia="{inertia}"/>'
 
     return f"""<mujoco model="swingup_cart_double_pendulum">
   <compiler angle="radian" inertiafromgeom="false"/>
@@ -100,6 +101,4 @@ def to_mujoco(x) -> tuple[np.ndarray, np.ndarray]:
 def from_mujoco(qpos, qvel) -> np.ndarray:
     """MuJoCo (qpos, qvel) -> swingup state (6,) with absolute angles."""
     qpos, qvel = np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float)
-    return np.array(
-        [qpos[0], qvel[0], qpos[1], qvel[1], qpos[1] + qpos[2], qvel[1] + qvel[2]]
-    )
+    return np.array([qpos[0], qvel[0], qpos[1], qvel[1], qpos[1] + qpos[2], qvel[1] + qvel[2]])
