@@ -1,0 +1,26 @@
+"""Gymnasium environments (optional extra ``swingup[gym]``).
+
+Importing this package registers ``swingup/CartDoublePendulum-v0``:
+
+    import gymnasium as gym
+    import swingup.envs  # noqa: F401  (registers the id)
+    env = gym.make("swingup/CartDoublePendulum-v0", render_mode="rgb_array")
+
+(or ``gym.make("swingup.envs:swingup/CartDoublePendulum-v0")``, which imports it for you).
+Keyword arguments of ``make`` go to ``CartDoublePendulumEnv``.
+"""
+
+try:
+    import gymnasium
+except ModuleNotFoundError:
+    raise ImportError("swingup.envs needs gymnasium; run `pip install 'swingup[gym]'`") from None
+
+from swingup.envs.cart_double_pendulum import CartDoublePendulumEnv
+from swingup.envs.policy import ControllerPolicy
+
+ENV_ID = "swingup/CartDoublePendulum-v0"
+
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(ENV_ID, entry_point=CartDoublePendulumEnv, disable_env_checker=False)
+
+__all__ = ["ENV_ID", "CartDoublePendulumEnv", "ControllerPolicy"]
