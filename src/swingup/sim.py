@@ -8,7 +8,10 @@ Two paths over the same controller step:
   every lane has stopped, so its wall time says nothing about one episode).
 - ``simulate_timed``: a Python loop over the *compiled* controller step, timing each call
   after ``block_until_ready``; compilation is done and timed before the loop.  Use it for
-  per-step compute times.
+  per-step compute times, and for plants that are not JAX code.
+
+The plant (``swingup.plant``) can differ from the controller's model: other parameters,
+friction, measurement noise, actuator limit, force noise and impulses.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swingup.control.mpc import StepInfo
+from swingup.plant import Plant
 from swingup.problem import check_state
 
 
@@ -36,18 +40,41 @@ class ClosedLoop(NamedTuple):
     compile_time: float  # seconds to compile the controller step; NaN from ``simulate``
 
 
+#: ``fold_in`` tag that derives the plant's key from an episode's key; the controller gets
+#: the episode key itself, so a noise-free ``Plant`` reproduces a bare-``Discretization`` run.
+PLANT_KEY_TAG = 0x706C616E
+
+
+def as_plant(plant: Any) -> Plant:
+    """``plant`` itself if it is a ``Plant``, else a disturbance-free ``Plant`` around it."""
+    return plant if isinstance(plant, Plant) else Plant(plant)
+
+
+def plant_key(key: jax.Array) -> jax.Array:
+    """The plant's PRNG key of an episode whose key is ``key``."""
+    return jax.random.fold_in(key, PLANT_KEY_TAG)
+
+
 def simulate(controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Array) -> ClosedLoop:
-    """Run ``steps`` control steps from ``x0`` as one ``lax.scan`` (``steps`` is static)."""
+    """Run ``steps`` control steps from ``x0`` as one ``lax.scan`` (``steps`` is static).
+
+    Each step: the controller sees ``plant.observe(x)`` (the true state plus measurement
+    noise), commands ``u`` (what ``controls`` records), and the plant moves under
+    ``plant.force(u)`` (saturated, disturbed); ``states`` are the true states.  ``plant``
+    is a ``Plant`` or any JAX ``step(x, u)`` system (no disturbances).  The controller's
+    key is ``key``; the plant's is ``plant_key(key)``.
+    """
+    plant = as_plant(plant)
     x0 = check_state(x0, plant.state_dim)
 
     def tick(carry, _):
-        x, cstate = carry
-        u, cstate, info = controller.step(x, cstate)
-        return (plant.step(x, u), cstate), (x, u, info)
+        x, cstate, pstate = carry
+        u, cstate, info = controller.step(plant.observe(x, pstate), cstate)
+        x_next = plant.dynamics.step(x, plant.force(u, pstate))
+        return (x_next, cstate, plant.advance(pstate)), (x, u, info)
 
-    (x_last, _), (xs, us, info) = jax.lax.scan(
-        tick, (x0, controller.init(x0, key)), None, length=steps
-    )
+    init = (x0, controller.init(x0, key), plant.init(plant_key(key)))
+    (x_last, _, _), (xs, us, info) = jax.lax.scan(tick, init, None, length=steps)
     states = jnp.concatenate([xs, x_last[None]])
     t = jnp.arange(steps + 1) * plant.dt
     nan = jnp.full(steps, jnp.nan)
@@ -58,12 +85,27 @@ def _controller_step(controller, x, cstate):
     return controller.step(x, cstate)
 
 
-def _plant_step(plant, x, u):
-    return plant.step(x, u)
-
-
 def _init(controller, x0, key):
     return controller.init(x0, key)
+
+
+def _observe(plant, x, pstate):
+    return plant.observe(x, pstate)
+
+
+def _force(plant, u, pstate):
+    return plant.force(u, pstate)
+
+
+def _dynamics_step(dynamics, x, u):
+    return dynamics.step(x, u)
+
+
+def is_jax_pytree(obj: Any) -> bool:
+    """True when every leaf of ``obj`` is an array or a number, so ``jax.jit`` can take it
+    as an argument (a wrapped non-JAX simulator is one opaque, non-array leaf)."""
+    numbers = (jax.Array, np.ndarray, np.generic, float, int, bool)
+    return all(isinstance(leaf, numbers) for leaf in jax.tree.leaves(obj))
 
 
 def simulate_timed(
@@ -74,19 +116,31 @@ def simulate_timed(
     key: jax.Array,
     on_step: Callable[[int], None] | None = None,
 ) -> ClosedLoop:
-    """Run the episode step by step from Python, timing each compiled controller call."""
+    """Run the episode step by step from Python, timing each compiled controller call.
+
+    Same closed loop as ``simulate`` (same keys, so the same trajectory for a JAX plant).
+    The plant's dynamics may be a non-JAX simulator (``step(x, u)`` on arrays, e.g. MuJoCo):
+    it is then called directly instead of through ``jax.jit``.
+    """
+    plant = as_plant(plant)
     x = check_state(x0, plant.state_dim)
     cstate = jax.jit(_init)(controller, x, key)
     t0 = time.perf_counter()
     step = jax.jit(_controller_step).lower(controller, x, cstate).compile()
     compile_time = time.perf_counter() - t0
-    advance = jax.jit(_plant_step)
+    if is_jax_pytree(plant):
+        observe, force, advance = jax.jit(_observe), jax.jit(_force), jax.jit(_dynamics_step)
+    else:  # opaque simulator: run the (tiny) disturbance ops eagerly, the dynamics as given
+        observe, force, advance = _observe, _force, _dynamics_step
+    pstate = plant.init(plant_key(key))
     states, controls, infos, times = [np.asarray(x)], [], [], []
     for k in range(steps):
+        y = observe(plant, x, pstate)
         t0 = time.perf_counter()
-        u, cstate, info = jax.block_until_ready(step(controller, x, cstate))
+        u, cstate, info = jax.block_until_ready(step(controller, y, cstate))
         times.append(time.perf_counter() - t0)
-        x = advance(plant, x, u)
+        x = jnp.asarray(advance(plant.dynamics, x, force(plant, u, pstate)), dtype=float)
+        pstate = plant.advance(pstate)
         states.append(np.asarray(x))
         controls.append(np.asarray(u))
         infos.append(info)
