@@ -459,6 +459,128 @@ def run(
         typer.echo(f"results: {out_dir}")
 
 
+def _number_list(text: str | None, name: str) -> list[float] | None:
+    if text is None:
+        return None
+    return parse_numbers(text, name, len(text.split(",")))
+
+
+@app.command()
+def sweep(
+    preset: PresetOpt = None,
+    controller: Annotated[
+        str | None,
+        typer.Option("--controller", "-c", help=f"Comma list of {', '.join(CONTROLLERS)}."),
+    ] = None,
+    episodes: Annotated[int, typer.Option("--episodes", "-e", help="Episodes per cell.")] = 100,
+    steps: StepsOpt = None,
+    seed: SeedOpt = None,
+    mismatch: Annotated[
+        str | None,
+        typer.Option(
+            "--mismatch", help="Comma list of delta: each plant mass/length x U(1-delta, 1+delta)."
+        ),
+    ] = None,
+    noise: Annotated[
+        str | None, typer.Option("--noise", help="Comma list of measurement noise sigma (SI).")
+    ] = None,
+    impulse: Annotated[
+        str | None, typer.Option("--impulse", help="Comma list of cart impulses [N s].")
+    ] = None,
+    impulse_step: Annotated[
+        int | None, typer.Option("--impulse-step", help="Control step of the impulse.")
+    ] = None,
+    u_max: Annotated[
+        str | None,
+        typer.Option("--u-max", help="Comma list of force limits [N] (controller and actuator)."),
+    ] = None,
+    force_noise: Annotated[
+        str | None, typer.Option("--force-noise", help="Comma list of force noise sigma [N].")
+    ] = None,
+    vary: Annotated[
+        list[str] | None,
+        typer.Option("--vary", help="Sweep any config key: KEY=V1,V2,... (repeatable)."),
+    ] = None,
+    chunk_size: Annotated[
+        int, typer.Option("--chunk-size", help="Episodes per vmap-ed chunk (bounds memory).")
+    ] = 16,
+    workers: Annotated[
+        int, typer.Option("--workers", "-j", help="Chunks run in this many processes.")
+    ] = 1,
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out",
+            "-o",
+            help="Output folder; an interrupted sweep resumes when rerun with the same one.",
+            show_default="runs/sweep-<preset>-<time>",
+        ),
+    ] = None,
+) -> None:
+    """Run many closed-loop episodes over random initial states and a grid of factors.
+
+    Writes episodes.csv (one row per episode), summary.json/summary.md (success rates with
+    95 % intervals, failures by cause), success_vs_<factor>.png and success_map.png.
+    """
+    with _user_errors():
+        flags = dict(steps=steps, seed=seed)
+        if impulse_step is not None:
+            flags["plant.impulse_step"] = impulse_step
+        cfg = resolve_config(preset, config, set_, flags)
+        from swingup.sweep import SweepSpec, run_sweep
+
+        if workers < 1:
+            raise ConfigError(f"--workers must be a positive integer, got {workers}")
+        factors: dict[str, list] = {}
+        if controller is not None:
+            factors["controller"] = [c.strip() for c in controller.split(",")]
+        for name, text in (
+            ("mismatch", mismatch),
+            ("noise", noise),
+            ("impulse", impulse),
+            ("u_max", u_max),
+            ("force_noise", force_noise),
+        ):
+            values = _number_list(text, "--" + name.replace("_", "-"))
+            if values is not None:
+                factors[name] = values
+        for item in vary or []:
+            key, value = parse_assignment(item)
+            factors[key] = [v.strip() for v in value.split(",")]
+        spec = SweepSpec(
+            base=cfg.to_dict(),
+            factors=factors,
+            episodes=episodes,
+            seed=cfg.seed,
+            chunk_size=chunk_size,
+        )
+        default = Path("runs") / f"sweep-{cfg.preset}-{_timestamp()}"
+        with _output_dir(out, default) as out_dir:
+            _enable_compilation_cache()
+            done = [0, 0]
+
+            def progress(d: int, t: int) -> None:
+                done[:] = [d, t]
+                update(d, t)
+
+            try:
+                with _step_progress(episodes) as update:
+                    summary = run_sweep(spec, out_dir, workers=workers, progress=progress)
+            except KeyboardInterrupt:
+                typer.echo(
+                    f"interrupted: {done[0]}/{done[1]} episodes kept in {out_dir}/chunks; "
+                    "rerun the same command to resume (no summary was written)",
+                    err=True,
+                )
+                raise typer.Exit(EXIT_INTERRUPTED) from None
+        from swingup.sweep import summary_markdown
+
+        typer.echo(summary_markdown(summary), nl=False)
+        typer.echo(f"results: {out_dir}")
+
+
 @app.command()
 def plan(
     preset: PresetOpt = None,

@@ -39,10 +39,24 @@ class ModelConfig:
 
 @dataclass
 class PlantConfig:
-    """The simulated plant: same physical parameters as the model, its own integrator."""
+    """The simulated plant (``swingup.plant``): the model's physical parameters scaled by
+    ``scale`` (factors for m0, m1, m2, L1, L2), its own integrator and substeps, viscous
+    friction (cart N s/m; joints N m s/rad on the relative rates), measurement noise
+    (per-state standard deviation in m, m/s, rad, rad/s), white force noise (N), an
+    impulse (N s) on the cart at control step ``impulse_step`` (repeated every
+    ``impulse_period`` steps if > 0) and an actuator limit ``u_max`` (N, inf: none)."""
 
     integrator: str = "rk4"
     substeps: int = 1
+    scale: list[float] = field(default_factory=lambda: [1.0] * 5)
+    friction_cart: float = 0.0
+    friction_joints: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    measurement_noise: list[float] = field(default_factory=lambda: [0.0] * 6)
+    force_noise: float = 0.0
+    impulse: float = 0.0
+    impulse_step: int = 0
+    impulse_period: int = 0
+    u_max: float = math.inf
 
 
 @dataclass
@@ -273,4 +287,28 @@ def validate(config: Config) -> Config:
         raise ConfigError("cost weights Q and R must be non-negative")
     if not 0.0 <= config.mppi.noise_smoothing < 1.0:
         raise ConfigError("mppi.noise_smoothing must be in [0, 1)")
+    _validate_plant(config.plant)
     return config
+
+
+def _validate_plant(p: PlantConfig) -> None:
+    for name, value in zip(("m0", "m1", "m2", "L1", "L2"), p.scale, strict=True):
+        if not (math.isfinite(value) and value > 0):
+            raise ConfigError(
+                f"plant.scale needs 5 positive factors (m0, m1, m2, L1, L2); {name} is {value}"
+            )
+    non_negative = {
+        "plant.friction_cart": [p.friction_cart],
+        "plant.friction_joints": p.friction_joints,
+        "plant.measurement_noise": p.measurement_noise,
+        "plant.force_noise": [p.force_noise],
+    }
+    for name, values in non_negative.items():
+        if not all(math.isfinite(v) and v >= 0 for v in values):
+            raise ConfigError(f"{name} must be finite and >= 0, got {values}")
+    if not math.isfinite(p.impulse):
+        raise ConfigError(f"plant.impulse must be a finite number of N s, got {p.impulse}")
+    if p.impulse_step < 0 or p.impulse_period < 0:
+        raise ConfigError("plant.impulse_step and plant.impulse_period must be >= 0")
+    if math.isnan(p.u_max) or p.u_max <= 0:
+        raise ConfigError(f"plant.u_max must be positive (inf: no limit), got {p.u_max}")

@@ -83,7 +83,8 @@ class SweepSpec:
     def cells(self) -> list[dict[str, Any]]:
         """Every combination of factor values, in a fixed order."""
         names = list(self.factors)
-        return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*self.factors.values())]
+        combos = itertools.product(*self.factors.values())
+        return [dict(zip(names, combo, strict=True)) for combo in combos]
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -288,7 +289,9 @@ def plan_chunks(spec: SweepSpec, out: Path) -> list[ChunkTask]:
         for start in range(0, spec.episodes, spec.chunk_size):
             stop = min(start + spec.chunk_size, spec.episodes)
             name = f"cell{c:03d}-{start:0{width}d}-{stop:0{width}d}.csv"
-            tasks.append(ChunkTask(spec.to_dict(), c, cell, start, stop, str(out / "chunks" / name)))
+            tasks.append(
+                ChunkTask(spec.to_dict(), c, cell, start, stop, str(out / "chunks" / name))
+            )
     return tasks
 
 
@@ -524,7 +527,9 @@ def plot_success_vs_factors(summary: dict[str, Any], out: Path) -> list[Path]:
             lo = y - np.array([e["ci95"][0] for e in entries])
             hi = np.array([e["ci95"][1] for e in entries]) - y
             text = ", ".join(f"{f}={v}" for f, v in zip(others, label, strict=True)) or None
-            ax.errorbar(x, 100 * y, yerr=100 * np.stack([lo, hi]), marker="o", capsize=3, label=text)
+            ax.errorbar(
+                x, 100 * y, yerr=100 * np.stack([lo, hi]), marker="o", capsize=3, label=text
+            )
         ax.set_xlabel(name)
         ax.set_ylabel("success [%] (95 % Wilson interval)")
         ax.set_ylim(0, 102)

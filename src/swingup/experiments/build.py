@@ -7,6 +7,7 @@ import jax.numpy as jnp
 from swingup.config import Config, validate
 from swingup.control import DDPController, MPPIController
 from swingup.costs import TrackingCost
+from swingup.plant import Friction, Plant, serial_chain_damping
 from swingup.problem import Problem
 from swingup.solvers.ddp import DDPSettings
 from swingup.solvers.mppi import MPPISettings
@@ -20,10 +21,28 @@ def build_model(config: Config) -> CartDoublePendulum:
     )
 
 
-def build_plant(config: Config) -> Discretization:
-    """The simulated plant: the model's parameters, the plant's own integrator."""
+def build_plant(config: Config) -> Plant:
+    """The simulated plant (``swingup.plant.Plant``): the model's parameters scaled by
+    ``plant.scale``, friction if any, the plant's own integrator and substeps, and its
+    noise, disturbances and actuator limit."""
     p = config.plant
-    return Discretization(build_model(config), config.dt, p.integrator, p.substeps)
+    m = config.model
+    model = (m.m0, m.m1, m.m2, m.L1, m.L2)
+    m0, m1, m2, L1, L2 = (a * b for a, b in zip(model, p.scale, strict=True))
+    system = CartDoublePendulum(
+        m0=m0, m1=m1, m2=m2, L1=L1, L2=L2, g=m.g, gravity_typo=m.gravity_typo
+    )
+    if p.friction_cart > 0 or any(b > 0 for b in p.friction_joints):
+        system = Friction(system, serial_chain_damping(p.friction_cart, p.friction_joints))
+    return Plant(
+        Discretization(system, config.dt, p.integrator, p.substeps),
+        u_max=p.u_max,
+        measurement_noise=jnp.asarray(p.measurement_noise, dtype=float),
+        force_noise=p.force_noise,
+        impulse=p.impulse,
+        impulse_step=p.impulse_step,
+        impulse_period=p.impulse_period,
+    )
 
 
 def build_cost(config: Config) -> TrackingCost:
