@@ -344,8 +344,8 @@ def _step_progress(total: int) -> Iterator[Callable[[int, int], None]]:
     ) as bar:
         task = bar.add_task("compiling the controller", total=total)
 
-        def update(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total, description="simulating")
+        def update(done: int, total: int, description: str = "simulating") -> None:
+            bar.update(task, completed=done, total=total, description=description)
 
         yield update
 
@@ -423,6 +423,10 @@ def run(
             "--out", "-o", help="Output folder.", show_default="runs/<preset>-<controller>-<time>"
         ),
     ] = None,
+    animate: Annotated[
+        Path | None,
+        typer.Option("--animate", help="Also write an animation of the run: FILE.gif or FILE.mp4."),
+    ] = None,
 ) -> None:
     """Simulate a closed-loop swing-up and save its results.
 
@@ -430,6 +434,10 @@ def run(
     and prints a summary.  Config precedence: preset < --config < --set < flags.
     """
     with _user_errors():
+        if animate is not None:
+            from swingup.animation import check_animation_path
+
+            check_animation_path(animate)
         cfg = resolve_config(
             preset,
             config,
@@ -454,9 +462,142 @@ def run(
             wall = time.perf_counter() - t0
             result.metrics["wall_time_s"] = wall
             result.save(out_dir)
+        if animate is not None:
+            _write_run_animation(animate, cfg, result)
         title = f"{cfg.preset} / {cfg.controller}: {cfg.steps} steps of {cfg.dt:g} s"
         _print_table(title, summary_rows(result.metrics) + [("wall time", f"{wall:.1f} s")])
         typer.echo(f"results: {out_dir}")
+
+
+def _write_run_animation(path: Path, cfg: Config, result) -> None:
+    from swingup.animation import write_animation
+    from swingup.experiments.build import build_model
+    from swingup.runner import prepare_output_dir
+
+    prepare_output_dir(path.parent if str(path.parent) else Path("."))
+    tr = result.trajectory
+    with _spinner(f"writing {path}"):
+        write_animation(
+            path, build_model(cfg), tr.states, tr.controls, cfg.dt,
+            title=f"{cfg.preset} / {cfg.controller}",
+        )  # fmt: skip
+    typer.echo(f"animation: {path}")
+
+
+def _int_list(text: str, name: str) -> tuple[int, ...]:
+    """``"10,40"`` -> (10, 40); ``""`` -> ()."""
+    if not text.strip():
+        return ()
+    try:
+        return tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise ConfigError(
+            f"{name} expects comma-separated integers, e.g. 10,40, got {text!r}"
+        ) from None
+
+
+@app.command()
+def reproduce(
+    preset: Annotated[
+        str | None,
+        typer.Option("--preset", "-p", help=f"One of {', '.join(PRESETS)}.", show_default="paper"),
+    ] = None,
+    runs: Annotated[int, typer.Option("--runs", "-r", help="Runs per controller and start.")] = 10,
+    steps: StepsOpt = None,
+    typo: Annotated[
+        bool, typer.Option("--typo", help="Use the paper's printed (wrong) gravity term.")
+    ] = False,
+    controllers: Annotated[
+        str, typer.Option("--controllers", help="Comma-separated, from ddp,ilqr,mppi.")
+    ] = "ddp,ilqr,mppi",
+    timed_runs: Annotated[
+        int, typer.Option("--timed-runs", help="Runs per start also timed step by step.")
+    ] = 1,
+    horizons: Annotated[
+        str | None,
+        typer.Option(
+            "--horizons",
+            help="Horizons of the DDP stability study ('' to skip).",
+            show_default="10,40",
+        ),
+    ] = None,
+    seed: SeedOpt = None,
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+    animations: Annotated[
+        bool, typer.Option("--animations/--no-animations", help="Write the GIFs.")
+    ] = True,
+    out: Annotated[
+        Path | None,
+        typer.Option(
+            "--out", "-o", help="Output folder.", show_default="runs/reproduce-<preset>-<time>"
+        ),
+    ] = None,
+) -> None:
+    """Rerun the paper's section III: Table I, convergence, figures 2-5, GIFs, report.md.
+
+    DDP, iLQR and MPPI from the three initial states of eq. (14), --runs seeds each.
+    Writes raw.npz and config.json too; `swingup plot DIR` rebuilds the rest from them.
+    """
+    with _user_errors():
+        if preset is None and config is None:
+            preset = "paper"
+        flags = dict(seed=seed, steps=steps)
+        if typo:
+            flags["model.gravity_typo"] = True
+        cfg = resolve_config(preset, config, set_, flags)
+        names = tuple(c.strip() for c in controllers.split(",") if c.strip())
+        study = None if horizons is None else _int_list(horizons, "--horizons")
+        default = Path("runs") / f"reproduce-{cfg.preset}{'-typo' if typo else ''}-{_timestamp()}"
+        with _output_dir(out, default) as out_dir:
+            _enable_compilation_cache()
+            from swingup import reproduce as rep
+
+            t0 = time.perf_counter()
+            with _step_progress(1) as progress:
+
+                def report(text: str, done: int, total: int) -> None:
+                    progress(done, total, text)
+
+                raw = rep.reproduce(
+                    cfg, runs=runs, timed_runs=timed_runs, controllers=names, progress=report,
+                    **({} if study is None else {"horizons": study}),
+                )  # fmt: skip
+                rep.save(out_dir, raw, cfg, animations=animations, progress=report)
+            wall = time.perf_counter() - t0
+        _print_reproduce_summary(out_dir, raw)
+        typer.echo(f"wall time: {wall:.1f} s (experiment {float(raw['wall_time_s']):.1f} s)")
+        typer.echo(f"report: {out_dir / 'report.md'}")
+
+
+def _print_reproduce_summary(out_dir: Path, raw) -> None:
+    from swingup import reproduce as rep
+
+    rows = [(row["controller"], f"{1e3 * row['first5_mean_s']:.3g} ms / "
+             f"{1e3 * row['all_mean_s']:.3g} ms (compile {row['compile_s']:.1f} s)")
+            for row in rep.table1(raw)]  # fmt: skip
+    _print_table("Table I: time per MPC step, first 5 / all steps", rows)
+    claims = [(c["claim"], c["verdict"]) for c in rep.verdicts(raw)]
+    _print_table("The paper's claims", claims)
+
+
+@app.command()
+def plot(
+    folder: Annotated[Path, typer.Argument(help="A folder written by `swingup reproduce`.")],
+    animations: Annotated[
+        bool, typer.Option("--animations/--no-animations", help="Write the GIFs.")
+    ] = True,
+) -> None:
+    """Rebuild the tables, figures, GIFs and report.md of a reproduce folder from its
+    raw.npz and config.json, without rerunning anything."""
+    with _user_errors():
+        from swingup import reproduce as rep
+
+        raw, cfg = rep.load(folder)
+        with _spinner("plotting"):
+            rep.write_outputs(folder, raw, cfg, animations=animations)
+        _print_reproduce_summary(folder, raw)
+        typer.echo(f"report: {folder / 'report.md'}")
 
 
 def _number_list(text: str | None, name: str) -> list[float] | None:

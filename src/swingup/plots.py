@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import MultipleLocator
+from matplotlib.ticker import MultipleLocator, NullFormatter
 
 from swingup.metrics import GOAL_THRESHOLD
 
@@ -112,5 +112,140 @@ def plot_states(
         ax.set_xlim(t[0], t[-1] if len(t) > 1 else t[0] + 1.0)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
+    fig.suptitle(title)
+    return fig
+
+
+#: Colours of the controllers in the comparison figures.
+CONTROLLER_COLORS = {"DDP": "tab:blue", "iLQR": "tab:green", "MPPI": "tab:orange"}
+
+
+def _band(ax, x, values, color, label, bold, steps=False):
+    """Runs (R, K) as a shaded min-max band and the run ``bold`` as a thick line (a
+    zero-order hold with ``steps``)."""
+    with np.errstate(all="ignore"):
+        lo, hi = np.nanmin(values, axis=0), np.nanmax(values, axis=0)
+    if steps:  # repeat the last value so the final hold interval is drawn
+        x, lo, hi = np.append(x, x[-1] + 1), np.append(lo, lo[-1]), np.append(hi, hi[-1])
+        values = np.concatenate([values, values[:, -1:]], axis=1)
+    where = "post" if steps else None
+    ax.fill_between(x, lo, hi, color=color, alpha=0.2, lw=0, step=where)
+    ax.plot(
+        x,
+        values[bold],
+        color=color,
+        lw=2.0,
+        label=label,
+        drawstyle="steps-post" if steps else "default",
+    )
+
+
+def plot_comparison(
+    runs: dict[str, tuple[np.ndarray, np.ndarray, int]],
+    dt: float,
+    threshold: float = GOAL_THRESHOLD,
+    title: str = "",
+) -> Figure:
+    """Paper figures 2-4: the six states, the force and the goal error against the step.
+
+    ``runs`` maps a controller label to ``(states (R, N+1, 6), controls (R, N, 1), median
+    run index)``; each controller is drawn as its median run (bold) over the min-max band of
+    all R runs.  Angles in degrees (upright at multiples of 360, dashed), goal error on a
+    log scale with ``threshold`` dashed red.
+    """
+    from swingup.metrics import goal_error
+
+    fig = new_figure((11.0, 9.0))
+    axes = fig.subplots(4, 2, sharex=True)
+    for label, (states, controls, bold) in runs.items():
+        color = CONTROLLER_COLORS.get(label, "tab:purple")
+        steps = np.arange(states.shape[1])
+        for i, (_, _, angle) in enumerate(STATE_LABELS):
+            values = np.degrees(states[..., i]) if angle else states[..., i]
+            _band(axes.flat[i], steps, values, color, label, bold)
+        u = controls[..., 0]
+        _band(axes.flat[6], steps[:-1], u, color, label, bold, steps=True)
+        errors = np.asarray(goal_error(states))
+        _band(axes.flat[7], steps, np.where(errors > 0, errors, np.nan), color, label, bold)
+    for i, (label, unit, _) in enumerate(STATE_LABELS):
+        ax = axes.flat[i]
+        ax.set_ylabel(f"{label} [{unit}]")
+        if i in (2, 4):
+            lo, hi = ax.get_ylim()
+            for level in 360.0 * np.arange(np.ceil(lo / 360.0), np.floor(hi / 360.0) + 1):
+                ax.axhline(level, color="0.5", lw=0.8, ls="--", zorder=0)
+            if hi - lo <= 1080:
+                ax.yaxis.set_major_locator(MultipleLocator(90 if hi - lo <= 540 else 180))
+        else:
+            ax.axhline(0.0, color="0.5", lw=0.8, ls="--", zorder=0)
+    axes.flat[6].set_ylabel("force $u$ [N]")
+    axes.flat[6].axhline(0.0, color="0.5", lw=0.8, ls="--", zorder=0)
+    ax_e = axes.flat[7]
+    ax_e.set_yscale("log")
+    ax_e.yaxis.set_minor_formatter(NullFormatter())
+    ax_e.axhline(threshold, color=_THRESHOLD_COLOR, lw=1.2, ls="--", label=f"goal ({threshold:g})")
+    ax_e.set_ylabel("goal error [-]")
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+        ax.set_xlim(0, max(1, len(steps) - 1))
+    for ax in axes[-1]:
+        ax.set_xlabel(f"MPC step (dt = {dt:g} s)")
+    handles, labels = ax_e.get_legend_handles_labels()
+    handles.append(_band_patch())
+    labels.append("shaded: range of all runs")
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=False)
+    fig.suptitle(
+        title + "\nbold: median run (by steps to goal); dashed grey: upright (angles) or zero"
+    )
+    return fig
+
+
+def _band_patch():
+    from matplotlib.patches import Patch
+
+    return Patch(color="0.5", alpha=0.3, lw=0)
+
+
+def plot_phase(runs: dict[str, tuple[np.ndarray, np.ndarray, int]], title: str = "") -> Figure:
+    """Paper figure 5: phase portraits (angle vs rate of each rod, cart position vs
+    velocity).  ``runs`` as for ``plot_comparison``; every run thin, the median run bold,
+    start (circle) and end (square) of every run marked, the goal (star) at the origin."""
+    fig = new_figure((13.0, 4.8))
+    axes = fig.subplots(1, 3)
+    pairs = (
+        (2, 3, "rod 1: $\\theta_1$ [deg]", "$\\dot\\theta_1$ [deg/s]", True),
+        (4, 5, "rod 2: $\\theta_2$ [deg]", "$\\dot\\theta_2$ [deg/s]", True),
+        (0, 1, "cart: $p$ [m]", "$\\dot p$ [m/s]", False),
+    )
+    for label, (states, _, bold) in runs.items():
+        color = CONTROLLER_COLORS.get(label, "tab:purple")
+        for ax, (i, j, _, _, angle) in zip(axes, pairs, strict=True):
+            scale = np.degrees(1.0) if angle else 1.0
+            x, y = states[..., i] * scale, states[..., j] * scale
+            for r in range(len(states)):
+                ax.plot(x[r], y[r], color=color, lw=0.6, alpha=0.35)
+            ax.plot(x[bold], y[bold], color=color, lw=2.0, label=f"{label} (median run)")
+            ax.plot(x[:, -1], y[:, -1], "s", color=color, ms=5, mec="black", mew=0.5)
+            ax.plot(x[bold, 0], y[bold, 0], "o", color=color, ms=7, mec="black")
+    for ax, (_, _, xlabel, ylabel, angle) in zip(axes, pairs, strict=True):
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        goals = [0.0]
+        if angle:
+            lo, hi = ax.get_xlim()
+            goals = 360.0 * np.arange(np.ceil(lo / 360.0), np.floor(hi / 360.0) + 1)
+        ax.plot(goals, np.zeros_like(goals), "*", color="tab:red", ms=12, mec="black", zorder=5)
+        ax.axhline(0.0, color="0.5", lw=0.8, ls="--", zorder=0)
+        ax.grid(True, alpha=0.3)
+    handles, labels = axes[0].get_legend_handles_labels()
+    from matplotlib.lines import Line2D
+
+    handles += [
+        Line2D([], [], ls="", marker="o", color="0.5", mec="black"),
+        Line2D([], [], ls="", marker="s", color="0.5", mec="black"),
+        Line2D([], [], ls="", marker="*", color="tab:red", mec="black", ms=12),
+    ]
+    labels += ["start", "end of each run", "goal (upright)"]
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=False)
     fig.suptitle(title)
     return fig

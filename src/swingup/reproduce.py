@@ -1,0 +1,772 @@
+"""``swingup reproduce``: the paper's section III rerun, table for table and figure for figure.
+
+    from swingup.experiments import get_preset
+    from swingup.reproduce import reproduce, save
+
+    raw = reproduce(get_preset("paper"), runs=10)     # dict of numpy arrays
+    save("runs/reproduce", raw, get_preset("paper"))  # raw.npz, config.json, tables, figures
+
+The experiment (paper section III): DDP (full second order), iLQR (what the authors' code
+ran) and MPPI, from the three initial states of eq. (14) -- both rods at 45, 90 and 180
+degrees -- ``runs`` runs each, run r with the PRNG key ``jax.random.key(seed + r)``
+(MPPI's noise; DDP's random initial control sequence, the paper's Algorithm 1).  So run r
+from a state is exactly ``swingup run --controller C --x0 ... --seed <seed + r>``.
+
+- Trajectories: for each controller one compiled call, ``vmap`` of ``sim.simulate`` over
+  all runs and initial states.  (Under ``vmap`` a solver's while-loop runs until its
+  slowest lane stops, so this call's wall time says nothing about one run.)
+- Timings: the first ``timed_runs`` runs of every initial state again through
+  ``sim.simulate_timed`` (one compiled step called from Python, each call timed after
+  ``block_until_ready``).  Compile time is kept apart.  The timed runs must reproduce the
+  batched trajectories; the largest difference is reported.
+- Horizon study (the paper's claim that long horizons make DDP's backward pass
+  ill-conditioned): one open-loop full-DDP solve from hanging per run and horizon in
+  ``horizons``, from the random initial controls of Algorithm 1.
+
+Everything written (``tables``, ``verdicts``, the figures) is a function of the raw arrays
+that ``save`` stores in ``raw.npz`` and of ``config.json``, so ``swingup plot DIR``
+rebuilds all of it without rerunning (``write_outputs``).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from swingup.config import Config, apply_overrides, validate
+from swingup.errors import ConfigError
+from swingup.experiments.build import (
+    build_controller,
+    build_model,
+    build_plant,
+    build_problem,
+    ddp_settings,
+)
+from swingup.metrics import GOAL_THRESHOLD, episode_metrics, goal_error
+from swingup.runner import atomic_open, prepare_output_dir, write_figure, write_json, write_npz
+from swingup.sim import simulate, simulate_timed
+from swingup.solvers import ddp
+from swingup.status import Status
+
+#: The initial states of paper eq. (14): (name, both rod angles in degrees).
+PAPER_STATES = (("upper_right", 45.0), ("horizontal", 90.0), ("downward", 180.0))
+CONTROLLERS = ("ddp", "ilqr", "mppi")
+LABELS = {"ddp": "DDP", "ilqr": "iLQR", "mppi": "MPPI"}
+#: Table I of the paper [s per MPC step]: (mean over the first 5 steps, mean over all).
+#: The authors' "DDP" code ran iLQR, so their DDP row is the reference for both.
+PAPER_TIMES = {"ddp": (7.5, 0.58), "ilqr": (7.5, 0.58), "mppi": (0.8, 0.8)}
+#: Mean steps to goal error < 0.2 reported in the paper's text.
+PAPER_STEPS = {"ddp": 24.2, "ilqr": 24.2, "mppi": 40.3}
+DEFAULT_HORIZONS = (10, 40)
+#: |final cart position| above this counts as "the cart did not return" [m].
+CART_TOLERANCE = 0.05
+FIGURES = {
+    "upper_right": "fig4_upper_right.png",
+    "horizontal": "fig3_horizontal.png",
+    "downward": "fig2_downward.png",
+}
+
+Progress = Callable[[str, int, int], None]
+
+
+def paper_states() -> np.ndarray:
+    """The three initial states of eq. (14), (3, 6)."""
+    return np.array(
+        [[0.0, 0.0, math.radians(a), 0.0, math.radians(a), 0.0] for _, a in PAPER_STATES]
+    )
+
+
+def _batched(controller, plant, x0s, keys, steps):
+    return jax.vmap(lambda x0, key: simulate(controller, plant, x0, steps, key))(x0s, keys)
+
+
+_batched_jit = jax.jit(_batched, static_argnames="steps")
+
+
+def _open_loop(problem, x0, us, settings):
+    sol = jax.vmap(lambda u: ddp.solve(problem, x0, u, settings))(us)
+    newton = jnp.nanmean(sol.history.newton, axis=-1)
+    mu = jnp.nanmax(jnp.maximum(sol.history.mu1, sol.history.mu2), axis=-1)
+    return sol.status, sol.cost, sol.iterations, newton, mu
+
+
+_open_loop_jit = jax.jit(_open_loop, static_argnames="settings")
+
+
+def reproduce(
+    config: Config,
+    runs: int = 10,
+    steps: int | None = None,
+    timed_runs: int = 1,
+    horizons: tuple[int, ...] = DEFAULT_HORIZONS,
+    controllers: tuple[str, ...] = CONTROLLERS,
+    progress: Progress | None = None,
+) -> dict[str, np.ndarray]:
+    """Run the experiment; return the raw arrays (see the module docstring and ``save``).
+
+    ``steps`` defaults to ``config.steps``; ``config.x0`` and ``config.controller`` are
+    replaced by the paper's states and each of ``controllers``.  ``progress(description,
+    done, total)`` is called as the work advances.  Shapes, with C controllers, S = 3
+    states, R runs, T timed runs, N steps, G horizons: ``states`` (C, S, R, N+1, 6),
+    ``controls`` (C, S, R, N, 1), ``iterations``/``status``/``fallback`` (C, S, R, N),
+    ``timed_solve_time`` (C, S, T, N) [s], ``timed_compile_time`` (C, S, T) [s],
+    ``horizon_*`` (G, R).
+    """
+    steps = config.steps if steps is None else steps
+    for name, value, low in (("runs", runs, 1), ("steps", steps, 1), ("timed_runs", timed_runs, 0)):
+        if not isinstance(value, int) or value < low:
+            raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
+    if timed_runs > runs:
+        raise ConfigError(f"timed_runs ({timed_runs}) cannot exceed runs ({runs})")
+    unknown = [c for c in controllers if c not in CONTROLLERS]
+    if unknown or not controllers:
+        raise ConfigError(
+            f"unknown controller(s) {unknown or controllers}; choose from {', '.join(CONTROLLERS)}"
+        )
+    if any(not isinstance(h, int) or h < 1 for h in horizons):
+        raise ConfigError(f"horizons must be positive integers, got {horizons}")
+    config = validate(apply_overrides(config, {"steps": steps}))
+    states0 = paper_states()
+    S, R, T, N = len(states0), runs, timed_runs, steps
+    seeds = config.seed + np.arange(R)
+    total = len(controllers) * (1 + S * T * N) + len(horizons)
+    done = 0
+
+    def report(description: str, advance: int = 0) -> None:
+        nonlocal done
+        done += advance
+        if progress is not None:
+            progress(description, done, total)
+
+    t_start = time.perf_counter()
+    out: dict[str, list] = {
+        k: []
+        for k in (
+            "states",
+            "controls",
+            "iterations",
+            "status",
+            "fallback",
+            "timed_solve_time",
+            "timed_compile_time",
+            "timed_iterations",
+            "timed_states",
+            "batched_time",
+        )
+    }
+    x0s = jnp.asarray(np.repeat(states0, R, axis=0))
+    keys = jax.vmap(jax.random.key)(jnp.asarray(np.tile(seeds, S)))
+    for name in controllers:
+        cfg = apply_overrides(config, {"controller": name})
+        controller, plant = build_controller(cfg), build_plant(cfg)
+        report(f"{LABELS[name]}: compiling and simulating {S * R} runs (batched)")
+        t0 = time.perf_counter()
+        batch = jax.block_until_ready(_batched_jit(controller, plant, x0s, keys, N))
+        out["batched_time"].append(time.perf_counter() - t0)
+        shape = (S, R)
+        out["states"].append(np.asarray(batch.states).reshape(*shape, N + 1, -1))
+        out["controls"].append(np.asarray(batch.controls).reshape(*shape, N, -1))
+        for field in ("iterations", "status", "fallback"):
+            out[field].append(np.asarray(getattr(batch.info, field)).reshape(*shape, N))
+        report(f"{LABELS[name]}: timing", 1)
+        timed = {
+            k: np.zeros((S, T) + s)
+            for k, s in (
+                ("timed_solve_time", (N,)),
+                ("timed_compile_time", ()),
+                ("timed_iterations", (N,)),
+                ("timed_states", (N + 1, 6)),
+            )
+        }
+        for s in range(S):
+            for r in range(T):
+                label = f"{LABELS[name]}: timing run {r + 1}/{T} from {PAPER_STATES[s][1]:g} deg"
+                episode = simulate_timed(
+                    controller,
+                    plant,
+                    states0[s],
+                    N,
+                    jax.random.key(int(seeds[r])),
+                    on_step=lambda k, label=label: report(label, 1),
+                )
+                timed["timed_solve_time"][s, r] = episode.solve_time
+                timed["timed_compile_time"][s, r] = episode.compile_time
+                timed["timed_iterations"][s, r] = np.asarray(episode.info.iterations)
+                timed["timed_states"][s, r] = episode.states
+        for k, v in timed.items():
+            out[k].append(v)
+
+    horizon_fields = (
+        "horizon_status",
+        "horizon_cost",
+        "horizon_iterations",
+        "horizon_newton_share",
+        "horizon_mu_max",
+    )
+    study: dict[str, list] = {k: [] for k in horizon_fields}
+    cfg = apply_overrides(config, {"controller": "ddp"})
+    settings = ddp_settings(cfg, second_order=True)
+    for H in horizons:
+        report(f"horizon study: open-loop DDP at H = {H}")
+        problem = build_problem(cfg, H)
+        us = jnp.stack(
+            [
+                jax.random.uniform(jax.random.key(int(s)), (H, 1), minval=-1.0, maxval=1.0)
+                * cfg.ddp.init_scale
+                for s in seeds
+            ]
+        )
+        result = _open_loop_jit(problem, jnp.asarray(states0[-1]), problem.clip(us), settings)
+        for k, v in zip(horizon_fields, result, strict=True):
+            study[k].append(np.asarray(v))
+        report(f"horizon study: H = {H} done", 1)
+
+    raw = {k: np.stack(v) for k, v in out.items()}
+    for k in horizon_fields:
+        raw[k] = np.stack(study[k]) if horizons else np.zeros((0, R))
+    raw.update(
+        controllers=np.array(controllers),
+        state_names=np.array([n for n, _ in PAPER_STATES]),
+        x0=states0,
+        seeds=seeds,
+        horizons=np.array(horizons, dtype=np.int64),
+        dt=np.array(config.dt),
+        threshold=np.array(GOAL_THRESHOLD),
+        wall_time_s=np.array(time.perf_counter() - t_start),
+    )
+    return raw
+
+
+# --- per-run metrics, tables and verdicts: functions of the raw arrays ---------------------
+
+
+def _total_variation(a: np.ndarray, axis: int = -1) -> np.ndarray:
+    """sum_k |a_{k+1} - a_k| along ``axis``."""
+    return np.sum(np.abs(np.diff(a, axis=axis)), axis=axis)
+
+
+def run_metrics(raw: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Per-run metrics, arrays (C, S, R): ``steps`` (first step with goal error < threshold,
+    NaN if never), ``reached``, ``stayed``, ``final_error``, ``effort`` (sum u^2 dt [N^2 s]),
+    ``max_u`` [N], ``final_p`` [m], ``tv_u`` (total variation of u [N]) and ``tv_angles``
+    (total variation of th1 plus th2 [deg])."""
+    states, controls = raw["states"], raw["controls"]
+    dt, threshold = float(raw["dt"]), float(raw["threshold"])
+    C, S, R = states.shape[:3]
+    keys = ("steps", "reached", "stayed", "final_error", "effort", "max_u", "final_p")
+    m = {k: np.zeros((C, S, R)) for k in keys}
+    for idx in np.ndindex(C, S, R):
+        e = episode_metrics(states[idx], controls[idx], dt, threshold)
+        values = (
+            np.nan if e["steps_to_goal"] is None else e["steps_to_goal"],
+            e["goal_reached"],
+            e["stayed_at_goal"],
+            e["final_goal_error"],
+            e["control_effort"],
+            e["max_abs_u"],
+            e["final_cart_position"],
+        )
+        for k, v in zip(keys, values, strict=True):
+            m[k][idx] = v
+    m["reached"], m["stayed"] = m["reached"].astype(bool), m["stayed"].astype(bool)
+    m["tv_u"] = _total_variation(controls[..., 0])
+    m["tv_angles"] = np.degrees(_total_variation(states[..., [2, 4]], axis=-2).sum(-1))
+    m["goal_error"] = np.asarray(goal_error(states))
+    return m
+
+
+def _mean_std(values: np.ndarray) -> tuple[float, float]:
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return math.nan, math.nan
+    return float(np.mean(v)), float(np.std(v))
+
+
+def table1(raw: Mapping[str, np.ndarray]) -> list[dict[str, Any]]:
+    """Table I: compute time per MPC step from the timed runs, per controller."""
+    rows = []
+    for c, name in enumerate(raw["controllers"]):
+        times = raw["timed_solve_time"][c]  # (S, T, N)
+        iters = raw["timed_iterations"][c]
+        first5, overall = PAPER_TIMES[str(name)]
+        ours5 = float(np.mean(times[..., :5])) if times.size else math.nan
+        ours = float(np.mean(times)) if times.size else math.nan
+        solver = str(name) != "mppi"
+        rows.append(
+            {
+                "controller": LABELS[str(name)],
+                "timed_episodes": int(np.prod(times.shape[:2])),
+                "first5_mean_s": ours5,
+                "all_mean_s": ours,
+                "median_s": float(np.median(times)) if times.size else math.nan,
+                "compile_s": float(raw["timed_compile_time"][c].flat[0])
+                if times.size
+                else math.nan,
+                "iterations_first5": float(np.mean(iters[..., :5]))
+                if solver and iters.size
+                else math.nan,
+                "iterations_mean": float(np.mean(iters)) if solver and iters.size else math.nan,
+                "paper_first5_s": first5,
+                "paper_all_s": overall,
+                "speedup_first5": first5 / ours5,
+                "speedup_all": overall / ours,
+            }
+        )
+    return rows
+
+
+def convergence(raw: Mapping[str, np.ndarray], m: Mapping[str, np.ndarray] | None = None):
+    """Steps to goal and final-state metrics per controller and initial state, plus an
+    "all" row per controller over every run."""
+    m = run_metrics(raw) if m is None else m
+    rows = []
+    names = [f"{a:g} deg" for _, a in PAPER_STATES] + ["all"]
+    for c, name in enumerate(raw["controllers"]):
+        for s, state in enumerate(names):
+            sel = (c, slice(None)) if state == "all" else (c, s)
+            steps = m["steps"][sel]
+            row = {
+                "controller": LABELS[str(name)],
+                "initial_state": state,
+                "runs": int(steps.size),
+                "reached": int(np.sum(m["reached"][sel])),
+                "held": int(np.sum(m["stayed"][sel])),
+            }
+            row["steps_mean"], row["steps_std"] = _mean_std(steps)
+            row["paper_steps"] = PAPER_STEPS[str(name)] if state == "all" else math.nan
+            for key in ("final_error", "effort", "final_p", "tv_u", "tv_angles"):
+                row[f"{key}_mean"], row[f"{key}_std"] = _mean_std(m[key][sel])
+            row["max_u"] = float(np.max(m["max_u"][sel]))
+            rows.append(row)
+    return rows
+
+
+def _median_inf(steps: np.ndarray) -> float:
+    """Median steps to goal, counting runs that never reach it as infinitely slow."""
+    return float(np.median(np.where(np.isnan(steps), np.inf, steps)))
+
+
+def _compare(pairs: list[tuple[float, float]]) -> str:
+    """Verdict on "the first value is lower" over (first, second) pairs, ties set aside:
+    'holds' if it is lower in every untied pair, 'does not hold' if in none, else
+    'depends'; 'undecided' when every pair is tied (e.g. neither reached the goal)."""
+    untied = [(a, b) for a, b in pairs if a != b]
+    if not untied:
+        return "undecided"
+    wins = [a < b for a, b in untied]
+    if all(wins):
+        return "holds"
+    return "does not hold" if not any(wins) else "depends"
+
+
+def _fmt_steps(x: float) -> str:
+    return "never" if not math.isfinite(x) else f"{x:g}"
+
+
+def verdicts(raw: Mapping[str, np.ndarray], m: Mapping[str, np.ndarray] | None = None):
+    """The paper's claims, each with a verdict computed from the data and the numbers
+    behind it: list of dicts (claim, verdict, evidence)."""
+    m = run_metrics(raw) if m is None else m
+    names = [str(n) for n in raw["controllers"]]
+    out = []
+    angles = [f"{a:g}°" for _, a in PAPER_STATES]
+    R = m["steps"].shape[2]
+    have = "ddp" in names and "mppi" in names
+    d, p = (names.index("ddp"), names.index("mppi")) if have else (0, 0)
+
+    if have:
+        pairs = [(_median_inf(m["steps"][d, s]), _median_inf(m["steps"][p, s])) for s in range(3)]
+        evidence = "; ".join(
+            f"{a}: DDP {_fmt_steps(x)} ({int(m['reached'][d, s].sum())}/{R} reached) vs MPPI "
+            f"{_fmt_steps(y)} ({int(m['reached'][p, s].sum())}/{R})"
+            for s, (a, (x, y)) in enumerate(zip(angles, pairs, strict=True))
+        )
+        out.append(
+            (
+                "DDP needs fewer steps to the goal than MPPI (paper: 24.2 vs 40.3)",
+                _compare(pairs),
+                f"median steps to goal error < {float(raw['threshold']):g}, "
+                f"a run that never gets there counted as infinite: {evidence}",
+            )
+        )
+
+        pairs = [
+            (np.median(m["final_error"][d, s]), np.median(m["final_error"][p, s])) for s in range(3)
+        ]
+        evidence = "; ".join(
+            f"{a}: DDP {x:.3g} vs MPPI {y:.3g}" for a, (x, y) in zip(angles, pairs, strict=True)
+        )
+        out.append(
+            (
+                "DDP ends with a lower goal error than MPPI",
+                _compare(pairs),
+                f"median final goal error: {evidence}",
+            )
+        )
+
+        pairs_u = [(np.median(m["tv_u"][d, s]), np.median(m["tv_u"][p, s])) for s in range(3)]
+        pairs_a = [
+            (np.median(m["tv_angles"][d, s]), np.median(m["tv_angles"][p, s])) for s in range(3)
+        ]
+        both = [_compare(pairs_u), _compare(pairs_a)]
+        verdict = both[0] if both[0] == both[1] else "depends"
+        evidence = "; ".join(
+            f"{a}: TV(u) DDP {xu:.4g} N vs MPPI {yu:.4g} N, "
+            f"TV(θ1)+TV(θ2) DDP {xa:.4g}° vs MPPI {ya:.4g}°"
+            for a, (xu, yu), (xa, ya) in zip(angles, pairs_u, pairs_a, strict=True)
+        )
+        out.append(
+            (
+                "DDP's trajectories are smoother than MPPI's",
+                verdict,
+                f"median total variation Σ|x_(k+1) − x_k| over the episode: {evidence}",
+            )
+        )
+
+        t = {row["controller"]: row for row in table1(raw)}
+        ddp5, mppi_all = t["DDP"]["first5_mean_s"], t["MPPI"]["all_mean_s"]
+        out.append(
+            (
+                "MPPI is faster per step than DDP's first steps (paper: 0.8 s vs 7.5 s)",
+                "holds" if mppi_all < ddp5 else "does not hold",
+                f"MPPI {1e3 * mppi_all:.3g} ms per step (all steps) vs DDP {1e3 * ddp5:.3g} ms "
+                f"(first 5 steps), DDP over all steps {1e3 * t['DDP']['all_mean_s']:.3g} ms; "
+                f"compile time apart: DDP {t['DDP']['compile_s']:.1f} s, MPPI "
+                f"{t['MPPI']['compile_s']:.1f} s",
+            )
+        )
+
+    far = {n: float(np.median(np.abs(m["final_p"][c]))) for c, n in enumerate(names)}
+    lost = [v > CART_TOLERANCE for v in far.values()]
+    verdict = "holds" if all(lost) else "does not hold" if not any(lost) else "depends"
+    evidence = ", ".join(f"{LABELS[n]} {v:.3g} m" for n, v in far.items())
+    out.append(
+        (
+            "Keeping the cart at its target is hard",
+            verdict,
+            f"median |final cart position| over all runs (tolerance {CART_TOLERANCE} m): "
+            f"{evidence}",
+        )
+    )
+
+    horizons = [int(h) for h in raw["horizons"]]
+    if horizons:
+        bad = ~np.isfinite(raw["horizon_cost"]) | np.isin(
+            raw["horizon_status"],
+            [Status.DIVERGED, Status.BACKWARD_PASS_FAILED, Status.LINE_SEARCH_FAILED],
+        )
+        failures = bad.sum(axis=1)
+        gn = 1.0 - np.nanmean(raw["horizon_newton_share"], axis=1)
+        long = [i for i, h in enumerate(horizons) if h > 10]
+        verdict = "holds" if any(failures[i] > 0 for i in long) else "does not hold"
+        if not long:
+            verdict = "not tested"
+        evidence = "; ".join(
+            f"H = {h}: {failures[i]}/{R} failed, {100 * gn[i]:.0f}% of passes needed the "
+            f"Gauss-Newton retry (Q_uu indefinite), max μ {np.nanmax(raw['horizon_mu_max'][i]):.3g}"
+            for i, h in enumerate(horizons)
+        )
+        out.append(
+            (
+                "Long horizons make DDP numerically unstable",
+                verdict,
+                f"open-loop full DDP from hanging, random initial controls: {evidence}",
+            )
+        )
+    else:
+        out.append(
+            ("Long horizons make DDP numerically unstable", "not tested", "no horizons were given")
+        )
+    return [dict(claim=a, verdict=b, evidence=c) for a, b, c in out]
+
+
+# --- writing ------------------------------------------------------------------------------
+
+RAW_FILE = "raw.npz"
+TABLE1_COLUMNS = (
+    ("controller", "controller", "{}"),
+    ("timed_episodes", "timed runs", "{}"),
+    ("first5_mean_s", "first 5 steps [ms]", "ms"),
+    ("all_mean_s", "all steps [ms]", "ms"),
+    ("median_s", "median [ms]", "ms"),
+    ("compile_s", "compile [s]", "{:.1f}"),
+    ("iterations_first5", "iterations, first 5", "{:.1f}"),
+    ("iterations_mean", "iterations, all", "{:.2f}"),
+    ("paper_first5_s", "paper: first 5 [s]", "{:g}"),
+    ("paper_all_s", "paper: all [s]", "{:g}"),
+    ("speedup_first5", "paper / ours, first 5", "{:.0f}×"),
+    ("speedup_all", "paper / ours, all", "{:.0f}×"),
+)
+
+
+def _cell(value, spec: str) -> str:
+    if isinstance(value, float) and not math.isfinite(value):
+        return "–"
+    if spec == "ms":
+        return f"{1e3 * value:.3g}"
+    return spec.format(value)
+
+
+def table1_markdown(rows) -> str:
+    head = "| " + " | ".join(label for _, label, _ in TABLE1_COLUMNS) + " |"
+    sep = "|" + "---|" * len(TABLE1_COLUMNS)
+    body = ["| " + " | ".join(_cell(r[k], f) for k, _, f in TABLE1_COLUMNS) + " |" for r in rows]
+    return "\n".join([head, sep, *body])
+
+
+def _pm(mean: float, std: float, spec: str = ".3g") -> str:
+    if not math.isfinite(mean):
+        return "–"
+    return f"{mean:{spec}} ± {std:{spec}}"
+
+
+def convergence_markdown(rows) -> str:
+    head = (
+        "| controller | start | reached | held | steps to goal | paper | final goal error "
+        "| effort Σu²dt [N²s] | max \\|u\\| [N] | final cart p [m] |"
+    )
+    lines = [head, "|" + "---|" * 10]
+    for r in rows:
+        n = r["runs"]
+        lines.append(
+            f"| {r['controller']} | {r['initial_state']} | {r['reached']}/{n} | {r['held']}/{n} "
+            f"| {_pm(r['steps_mean'], r['steps_std'], '.1f')} "
+            f"| {'' if not math.isfinite(r['paper_steps']) else r['paper_steps']} "
+            f"| {_pm(r['final_error_mean'], r['final_error_std'])} "
+            f"| {_pm(r['effort_mean'], r['effort_std'])} | {r['max_u']:.3g} "
+            f"| {_pm(r['final_p_mean'], r['final_p_std'])} |"
+        )
+    return "\n".join(lines)
+
+
+def _csv(rows) -> str:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return buf.getvalue()
+
+
+def _write_text(path: Path, text: str) -> None:
+    with atomic_open(path, "w") as fh:
+        fh.write(text)
+
+
+def load(out_dir: str | Path) -> tuple[dict[str, np.ndarray], Config]:
+    """The raw arrays and the resolved config of a reproduce folder."""
+    out = Path(out_dir)
+    try:
+        with np.load(out / RAW_FILE) as data:
+            raw = {k: data[k] for k in data.files}
+        config = apply_overrides(Config(), json.loads((out / "config.json").read_text()))
+    except FileNotFoundError as err:
+        raise ConfigError(
+            f"{str(out)!r} is not a reproduce folder: {Path(err.filename).name} is missing "
+            "(create one with `swingup reproduce --out DIR`)"
+        ) from None
+    except (OSError, ValueError, KeyError) as err:
+        raise ConfigError(f"cannot read the reproduce folder {str(out)!r}: {err}") from None
+    return raw, config
+
+
+def save(out_dir: str | Path, raw: Mapping[str, np.ndarray], config: Config, **kwargs) -> Path:
+    """Write ``raw.npz`` and ``config.json``, then everything derived (``write_outputs``)."""
+    out = prepare_output_dir(out_dir)
+    config = apply_overrides(config, {"steps": int(raw["controls"].shape[3])})
+    write_npz(out / RAW_FILE, dict(raw))
+    write_json(out / "config.json", config.to_dict())
+    return write_outputs(out, raw, config, **kwargs)
+
+
+def representative_run(steps: np.ndarray, final_error: np.ndarray) -> int:
+    """Index of the median run: ranked by steps to goal (never = last), then final error."""
+    order = np.lexsort((final_error, np.where(np.isnan(steps), np.inf, steps)))
+    return int(order[(len(order) - 1) // 2])
+
+
+def write_outputs(
+    out_dir: str | Path,
+    raw: Mapping[str, np.ndarray],
+    config: Config,
+    animations: bool = True,
+    progress: Progress | None = None,
+) -> Path:
+    """Tables, figures, animations and report.md from the raw arrays (no simulation)."""
+    from swingup import plots
+    from swingup.animation import write_animation
+
+    out = Path(out_dir)
+    m = run_metrics(raw)
+    t1, conv, claims = table1(raw), convergence(raw, m), verdicts(raw, m)
+    _write_text(out / "table1.md", table1_markdown(t1) + "\n")
+    _write_text(out / "table1.csv", _csv(t1))
+    _write_text(out / "convergence.md", convergence_markdown(conv) + "\n")
+    _write_text(out / "convergence.csv", _csv(conv))
+
+    names = [str(n) for n in raw["controllers"]]
+    shown = [n for n in ("ddp", "mppi") if n in names] or names[:1]
+    dt = float(raw["dt"])
+    reps = {
+        n: [
+            representative_run(m["steps"][names.index(n), s], m["final_error"][names.index(n), s])
+            for s in range(len(PAPER_STATES))
+        ]
+        for n in names
+    }
+    figures = []
+    for s, (state, angle) in enumerate(PAPER_STATES):
+        if progress is not None:
+            progress(f"figure from {angle:g} deg", s, 4)
+        runs = {
+            LABELS[n]: (
+                raw["states"][names.index(n), s],
+                raw["controls"][names.index(n), s],
+                reps[n][s],
+            )
+            for n in shown
+        }
+        fig = plots.plot_comparison(
+            runs,
+            dt,
+            float(raw["threshold"]),
+            title=f"{config.preset} preset from θ1 = θ2 = {angle:g}°: "
+            + " vs ".join(runs)
+            + f" ({raw['states'].shape[2]} runs each)",
+        )
+        write_figure(out / FIGURES[state], fig)
+        figures.append((f"from {angle:g}°", FIGURES[state]))
+    down = len(PAPER_STATES) - 1
+    runs = {
+        LABELS[n]: (
+            raw["states"][names.index(n), down],
+            raw["controls"][names.index(n), down],
+            reps[n][down],
+        )
+        for n in shown
+    }
+    fig = plots.plot_phase(runs, title=f"{config.preset} preset, phase portraits from hanging")
+    write_figure(out / "fig5_phase.png", fig)
+    figures.append(("phase portraits from hanging", "fig5_phase.png"))
+
+    gifs = []
+    if animations:
+        system = build_model(config)
+        for n in shown:
+            if progress is not None:
+                progress(f"animating {LABELS[n]}", 3, 4)
+            c, r = names.index(n), reps[n][down]
+            path = out / f"swingup_{n}.gif"
+            write_animation(
+                path,
+                system,
+                raw["states"][c, down, r],
+                raw["controls"][c, down, r],
+                dt,
+                title=f"{LABELS[n]}, {config.preset} preset, run {r}",
+            )
+            gifs.append((LABELS[n], path.name))
+    _write_text(out / "report.md", report_markdown(raw, config, t1, conv, claims, figures, gifs))
+    return out
+
+
+def _differences(config: Config) -> list[str]:
+    """Where this run's setup differs from the authors' code (PAPER.md), as stated facts."""
+    notes = []
+    if config.model.gravity_typo:
+        notes.append(
+            "The model uses the paper's printed gravity term (m1 + m2)/2 · L1 g "
+            "(`--typo`), as the authors' code did."
+        )
+    else:
+        notes.append(
+            "The model uses the correct gravity term (m1/2 + m2) L1 g; the paper "
+            "prints (m1 + m2)/2 · L1 g and the authors' code used it (rerun with "
+            "`--typo` to see its effect)."
+        )
+    if config.ddp.warm_start == "shift":
+        notes.append(
+            "DDP/iLQR start from random controls (Algorithm 1) only at step 0 and are "
+            "warm-started from the shifted plan afterwards; the authors' code restarted "
+            "from random controls at every step, which costs up to 50 iterations per "
+            "step and explains much of Table I's 7.5 s / 0.58 s."
+        )
+    notes.append(
+        '"DDP" here is full second-order DDP as the paper\'s text describes; the '
+        "authors' code ran iLQR (Gauss-Newton), reported as the iLQR row."
+    )
+    if (config.mppi.horizon or config.horizon) != 15:
+        notes.append(
+            f"MPPI uses horizon {config.mppi.horizon or config.horizon} (the paper's "
+            "text says 10; the authors' code used 15)."
+        )
+    notes.append(
+        "Times are for compiled JAX code on this machine (see the wall time above); "
+        "the paper's were Python/NumPy, so only ratios between controllers compare."
+    )
+    return notes
+
+
+def report_markdown(raw, config: Config, t1, conv, claims, figures, gifs) -> str:
+    """report.md: settings, the two tables, figures, animations, verdicts, differences."""
+    C, S, R, N1 = raw["states"].shape[:4]
+    deviation = float(
+        np.max(np.abs(raw["timed_states"] - raw["states"][:, :, : raw["timed_states"].shape[2]]))
+    )
+    lines = [
+        f"# Reproduction of Liu & Zhang, section III ({config.preset} preset)",
+        "",
+        f"- {C} controllers × {S} initial states × {R} runs, "
+        f"{N1 - 1} steps of {float(raw['dt']):g} s, "
+        f"horizon {config.horizon}, DDP at most {config.ddp.max_iterations} iterations, "
+        f"MPPI {config.mppi.samples} samples; gravity term: "
+        f"{'paper typo' if config.model.gravity_typo else 'correct'}; seeds "
+        f"{int(raw['seeds'][0])}–{int(raw['seeds'][-1])}.",
+        f"- Wall time of the experiment: {float(raw['wall_time_s']):.1f} s (compilation included).",
+        f"- The timed runs reproduce the batched trajectories to {deviation:.2g} (max |Δx|).",
+        "- Raw arrays: [raw.npz](raw.npz); resolved config: [config.json](config.json); "
+        "`swingup plot DIR` rebuilds every table and figure from them.",
+        "",
+        "## Table I: compute time per MPC step",
+        "",
+        table1_markdown(t1),
+        "",
+        "Means over the timed runs (1 per initial state unless `--timed-runs`); compile time "
+        "is the first compilation of the controller step, never part of the per-step figures. "
+        "[table1.csv](table1.csv)",
+        "",
+        f"## Steps to goal error < {float(raw['threshold']):g} and final state",
+        "",
+        convergence_markdown(conv),
+        "",
+        "Mean ± std over the runs that reached the goal (steps) or over all runs (the rest). "
+        "'held' = stayed below the threshold until the end. [convergence.csv](convergence.csv)",
+        "",
+        "## The paper's claims",
+        "",
+        "| claim | verdict | numbers |",
+        "|---|---|---|",
+        *[f"| {c['claim']} | **{c['verdict']}** | {c['evidence']} |" for c in claims],
+        "",
+        "## Where this setup differs from the paper",
+        "",
+        *[f"- {note}" for note in _differences(config)],
+        "",
+        "## Figures",
+        "",
+        *[f"![{label}]({name})\n" for label, name in figures],
+    ]
+    if gifs:
+        lines += ["## Animations from hanging (median run)", ""]
+        lines += [f"![{label}]({name})\n" for label, name in gifs]
+    return "\n".join(lines) + "\n"
