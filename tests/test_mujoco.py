@@ -114,3 +114,55 @@ def test_gymnasium_double_pendulum_is_identified_from_its_file():
     # the actuator saturates at 500 N: a 10 kN command moves the cart as 500 N does
     x = np.array([0.0, 0.0, np.pi, 0.0, np.pi, 0.0])
     np.testing.assert_array_equal(plant.step_numpy(x, [1e4]), plant.step_numpy(x, [500.0]))
+
+
+def test_mujoco_joint_damping_matches_swingup_friction():
+    from swingup.plant import Friction, serial_chain_damping
+
+    system = CartDoublePendulum()
+    damping = (0.3, 0.02, 0.01)
+    plant = MuJoCoPlant.from_system(system, 0.05, 10, damping=damping)
+    ours = Discretization(
+        Friction(system, serial_chain_damping(0.3, [0.02, 0.01])), 0.05, "rk4", 10
+    )
+    step = jax.jit(ours.step)
+    a, b = STARTS[2].copy(), jnp.asarray(STARTS[2])
+    for _ in range(20):
+        a, b = plant.step_numpy(a, [2.0]), step(b, jnp.array([2.0]))
+    np.testing.assert_allclose(a, np.asarray(b), rtol=0, atol=CROSS_CHECK_TOLERANCE)
+
+
+def test_plant_engine_mujoco_runs_the_same_closed_loop_as_swingup():
+    """``run`` (as ``swingup run --plant mujoco``): the paper preset, 15 steps, an RK4 plant
+    of 10 substeps on both engines."""
+    from swingup.config import apply_overrides
+    from swingup.experiments import get_preset
+    from swingup.runner import run
+
+    base = apply_overrides(
+        get_preset("paper"), {"steps": 15, "plant.integrator": "rk4", "plant.substeps": 10}
+    )
+    ours = run(base)
+    theirs = run(apply_overrides(base, {"plant.engine": "mujoco"}))
+    assert theirs.config.to_dict()["plant"]["engine"] == "mujoco"
+    np.testing.assert_allclose(theirs.trajectory.states, ours.trajectory.states, rtol=0, atol=1e-7)
+
+
+def test_engine_settings_that_cannot_apply_are_refused(monkeypatch):
+    from swingup.config import apply_overrides, validate
+    from swingup.experiments import build_plant, get_preset
+
+    config = get_preset("default")
+    with pytest.raises(ConfigError, match="unknown plant.engine 'bullet'"):
+        validate(apply_overrides(config, {"plant.engine": "bullet"}))
+    with pytest.raises(ConfigError, match="no 'euler' integrator"):
+        build_plant(
+            apply_overrides(config, {"plant.engine": "mujoco", "plant.integrator": "euler"})
+        )
+    pytest.importorskip("gymnasium")
+    gym_scaled = {"plant.engine": "mujoco-gym", "plant.scale": "1.2,1,1,1,1"}
+    with pytest.raises(ConfigError, match="plant.scale does not apply"):
+        build_plant(apply_overrides(config, gym_scaled))
+    monkeypatch.setitem(__import__("sys").modules, "mujoco", None)
+    with pytest.raises(ConfigError, match=r"pip install 'swingup\[mujoco\]'"):
+        build_plant(apply_overrides(config, {"plant.engine": "mujoco"}))

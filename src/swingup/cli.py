@@ -415,6 +415,14 @@ def run(
     seed: SeedOpt = None,
     horizon: HorizonOpt = None,
     u_max: UMaxOpt = None,
+    plant: Annotated[
+        str | None,
+        typer.Option(
+            "--plant",
+            help="Who simulates the plant: swingup, mujoco or mujoco-gym (plant.engine).",
+            show_default="swingup",
+        ),
+    ] = None,
     config: ConfigOpt = None,
     set_: SetOpt = None,
     out: Annotated[
@@ -449,6 +457,7 @@ def run(
                 seed=seed,
                 horizon=horizon,
                 u_max=u_max,
+                **{"plant.engine": plant},
             ),
         )
         default = Path("runs") / f"{cfg.preset}-{cfg.controller}-{_timestamp()}"

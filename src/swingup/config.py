@@ -19,6 +19,7 @@ from swingup.errors import ConfigError
 
 CONTROLLERS = ("ddp", "ilqr", "mppi")
 INTEGRATOR_NAMES = ("euler", "semi_implicit_euler", "rk4")
+PLANT_ENGINES = ("swingup", "mujoco", "mujoco-gym")
 HANGING = (0.0, 0.0, math.pi, 0.0, math.pi, 0.0)
 
 
@@ -44,8 +45,16 @@ class PlantConfig:
     friction (cart N s/m; joints N m s/rad on the relative rates), measurement noise
     (per-state standard deviation in m, m/s, rad, rad/s), white force noise (N), an
     impulse (N s) on the cart at control step ``impulse_step`` (repeated every
-    ``impulse_period`` steps if > 0) and an actuator limit ``u_max`` (N, inf: none)."""
+    ``impulse_period`` steps if > 0) and an actuator limit ``u_max`` (N, inf: none).
 
+    ``engine`` picks who integrates it: ``"swingup"`` (our JAX integrators), ``"mujoco"``
+    (MuJoCo on an MJCF generated from the scaled parameters; ``rk4`` or
+    ``semi_implicit_euler`` at dt / substeps, friction as joint damping) or
+    ``"mujoco-gym"`` (Gymnasium's ``inverted_double_pendulum.xml`` as shipped: its own
+    masses, damping, rail and 0.01 s RK4; scale, friction, integrator and substeps do not
+    apply).  The MuJoCo engines need ``swingup[mujoco]``."""
+
+    engine: str = "swingup"
     integrator: str = "rk4"
     substeps: int = 1
     scale: list[float] = field(default_factory=lambda: [1.0] * 5)
@@ -288,6 +297,9 @@ def validate(config: Config) -> Config:
     if not 0.0 <= config.mppi.noise_smoothing < 1.0:
         raise ConfigError("mppi.noise_smoothing must be in [0, 1)")
     _validate_plant(config.plant)
+    if config.plant.engine not in PLANT_ENGINES:
+        engines = ", ".join(PLANT_ENGINES)
+        raise ConfigError(f"unknown plant.engine {config.plant.engine!r}; choose one of {engines}")
     return config
 
 

@@ -23,8 +23,8 @@ def build_model(config: Config) -> CartDoublePendulum:
 
 def build_plant(config: Config) -> Plant:
     """The simulated plant (``swingup.plant.Plant``): the model's parameters scaled by
-    ``plant.scale``, friction if any, the plant's own integrator and substeps, and its
-    noise, disturbances and actuator limit."""
+    ``plant.scale``, friction if any, the plant's own integrator and substeps (or MuJoCo's,
+    ``plant.engine``), and its noise, disturbances and actuator limit."""
     p = config.plant
     m = config.model
     model = (m.m0, m.m1, m.m2, m.L1, m.L2)
@@ -32,10 +32,16 @@ def build_plant(config: Config) -> Plant:
     system = CartDoublePendulum(
         m0=m0, m1=m1, m2=m2, L1=L1, L2=L2, g=m.g, gravity_typo=m.gravity_typo
     )
-    if p.friction_cart > 0 or any(b > 0 for b in p.friction_joints):
-        system = Friction(system, serial_chain_damping(p.friction_cart, p.friction_joints))
+    if p.engine != "swingup":
+        from swingup.mujoco import mujoco_dynamics
+
+        dynamics = mujoco_dynamics(p, system, config.dt)
+    else:
+        if p.friction_cart > 0 or any(b > 0 for b in p.friction_joints):
+            system = Friction(system, serial_chain_damping(p.friction_cart, p.friction_joints))
+        dynamics = Discretization(system, config.dt, p.integrator, p.substeps)
     return Plant(
-        Discretization(system, config.dt, p.integrator, p.substeps),
+        dynamics,
         u_max=p.u_max,
         measurement_noise=jnp.asarray(p.measurement_noise, dtype=float),
         force_noise=p.force_noise,

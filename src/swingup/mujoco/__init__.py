@@ -14,6 +14,13 @@ from swingup.mujoco.model import (
     gymnasium_mjcf,
     to_mujoco,
 )
-from swingup.mujoco.plant import MuJoCoPlant
+from swingup.mujoco.plant import MuJoCoPlant, mujoco_dynamics
 
-__all__ = ["MuJoCoPlant", "cart_double_pendulum_mjcf", "from_mujoco", "gymnasium_mjcf", "to_mujoco"]
+__all__ = [
+    "MuJoCoPlant",
+    "cart_double_pendulum_mjcf",
+    "from_mujoco",
+    "gymnasium_mjcf",
+    "mujoco_dynamics",
+    "to_mujoco",
+]

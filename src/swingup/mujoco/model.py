@@ -5,8 +5,9 @@
 hinge at the cart, rod 2 on a hinge at the tip of rod 1.  Each rod is a uniform rod of
 mass m_i and length L_i, given by its explicit inertia (no geometry-derived inertia):
 centre of mass at L_i / 2 along the rod, and m_i L_i^2 / 12 about the centre for the two
-axes across the rod.  No contacts, damping, armature or joint limits; gravity g along -z;
-a motor with gear 1 and no control limit applies u newtons to the slider.
+axes across the rod.  No contacts, armature or joint limits; gravity g along -z;
+a motor with gear 1 and no control limit applies u newtons to the slider.  Viscous joint
+damping is optional (zero by default).
 
 State conventions: MuJoCo's second hinge angle is *relative* to rod 1, swingup's th2 is
 absolute.  Both measure from the upward vertical, positive leaning towards +x (a rotation
@@ -29,8 +30,15 @@ from swingup.errors import ConfigError
 GYMNASIUM_XML = ("gymnasium", "envs/mujoco/assets/inverted_double_pendulum.xml")
 
 
-def cart_double_pendulum_mjcf(system, timestep: float = 0.001, integrator: str = "RK4") -> str:
-    """MJCF text for ``system`` (a ``CartDoublePendulum``); ``timestep`` in seconds."""
+def cart_double_pendulum_mjcf(
+    system, timestep: float = 0.001, integrator: str = "RK4", damping=(0.0, 0.0, 0.0)
+) -> str:
+    """MJCF text for ``system`` (a ``CartDoublePendulum``); ``timestep`` in seconds.
+
+    ``integrator`` is MuJoCo's name (``RK4``, ``Euler``: semi-implicit, ...); ``damping``
+    the viscous damping of slider (N s/m), hinge 1 and hinge 2 (N m s/rad, hinge 2 on the
+    rate relative to rod 1), as in ``swingup.plant.serial_chain_damping``.
+    """
     if getattr(system, "gravity_typo", False):
         raise ConfigError(
             "the paper's printed gravity term is not a rigid-body model; MuJoCo can only "
@@ -38,6 +46,7 @@ def cart_double_pendulum_mjcf(system, timestep: float = 0.001, integrator: str =
         )
     if not (math.isfinite(timestep) and timestep > 0):
         raise ConfigError(f"MuJoCo timestep must be a positive number of seconds, got {timestep}")
+    b0, b1, b2 = (float(b) for b in damping)
     m0, m1, m2, L1, L2, g = (
         float(getattr(system, name)) for name in ("m0", "m1", "m2", "L1", "L2", "g")
     )
@@ -54,20 +63,20 @@ def cart_double_pendulum_mjcf(system, timestep: float = 0.001, integrator: str =
     <flag contact="disable"/>
   </option>
   <default>
-    <joint damping="0" armature="0" frictionloss="0" limited="false"/>
+    <joint armature="0" frictionloss="0" limited="false"/>
     <geom contype="0" conaffinity="0"/>
   </default>
   <worldbody>
     <body name="cart">
-      <joint name="slider" type="slide" axis="1 0 0"/>
+      <joint name="slider" type="slide" axis="1 0 0" damping="{b0!r}"/>
       <inertial pos="0 0 0" mass="{m0!r}" diaginertia="1e-6 1e-6 1e-6"/>
       <geom type="box" size="0.1 0.05 0.03"/>
       <body name="rod1">
-        <joint name="hinge1" type="hinge" axis="0 1 0"/>
+        <joint name="hinge1" type="hinge" axis="0 1 0" damping="{b1!r}"/>
         {rod(m1, L1)}
         <geom type="capsule" fromto="0 0 0 0 0 {L1!r}" size="0.01"/>
         <body name="rod2" pos="0 0 {L1!r}">
-          <joint name="hinge2" type="hinge" axis="0 1 0"/>
+          <joint name="hinge2" type="hinge" axis="0 1 0" damping="{b2!r}"/>
           {rod(m2, L2)}
           <geom type="capsule" fromto="0 0 0 0 0 {L2!r}" size="0.01"/>
         </body>
@@ -87,7 +96,7 @@ def gymnasium_mjcf() -> str:
     try:
         return resources.files(package).joinpath(path).read_text()
     except ModuleNotFoundError:
-        raise ImportError(
+        raise ConfigError(
             "the Gymnasium double pendulum ships with gymnasium; run `pip install 'swingup[gym]'`"
         ) from None
 

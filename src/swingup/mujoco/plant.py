@@ -33,12 +33,15 @@ import numpy as np
 from swingup.errors import ConfigError
 from swingup.mujoco.model import cart_double_pendulum_mjcf, from_mujoco, gymnasium_mjcf, to_mujoco
 
+#: swingup's integrator names -> MuJoCo's (MuJoCo's "Euler" is semi-implicit).
+MUJOCO_INTEGRATORS = {"rk4": "RK4", "semi_implicit_euler": "Euler"}
+
 
 def _mujoco():
     try:
         import mujoco
     except ModuleNotFoundError:
-        raise ImportError(
+        raise ConfigError(
             "the MuJoCo plant needs mujoco; run `pip install 'swingup[mujoco]'`"
         ) from None
     return mujoco
@@ -77,11 +80,28 @@ class MuJoCoPlant:
         self.data = mujoco.MjData(self.model)
 
     @classmethod
-    def from_system(cls, system, dt: float = 0.05, substeps: int = 10) -> MuJoCoPlant:
-        """swingup's mechanism with MuJoCo's RK4 at ``dt / substeps``."""
+    def from_system(
+        cls,
+        system,
+        dt: float = 0.05,
+        substeps: int = 10,
+        integrator: str = "rk4",
+        damping=(0.0, 0.0, 0.0),
+    ) -> MuJoCoPlant:
+        """swingup's mechanism with MuJoCo's ``integrator`` (``rk4`` or
+        ``semi_implicit_euler``, MuJoCo's "Euler") at ``dt / substeps``; ``damping`` for
+        slider and hinges as in ``cart_double_pendulum_mjcf``."""
         if not isinstance(substeps, int) or substeps < 1:
             raise ConfigError(f"substeps must be a positive integer, got {substeps!r}")
-        return cls(cart_double_pendulum_mjcf(system, dt / substeps), dt, name="mujoco")
+        if integrator not in MUJOCO_INTEGRATORS:
+            raise ConfigError(
+                f"MuJoCo has no {integrator!r} integrator; use plant.integrator = "
+                f"{' or '.join(repr(k) for k in MUJOCO_INTEGRATORS)}"
+            )
+        xml = cart_double_pendulum_mjcf(
+            system, dt / substeps, MUJOCO_INTEGRATORS[integrator], damping
+        )
+        return cls(xml, dt, name="mujoco")
 
     @classmethod
     def gymnasium(cls, dt: float = 0.05) -> MuJoCoPlant:
@@ -136,3 +156,26 @@ class MuJoCoPlant:
 
 
 jax.tree_util.register_static(MuJoCoPlant)
+
+
+def mujoco_dynamics(plant_config, system, dt: float) -> MuJoCoPlant:
+    """The MuJoCo plant that ``plant_config.engine`` names (``build_plant``'s hook)."""
+    p = plant_config
+    if p.engine == "mujoco-gym":
+        changed = [
+            name
+            for name, value, default in (
+                ("scale", p.scale, [1.0] * 5),
+                ("friction_cart", [p.friction_cart], [0.0]),
+                ("friction_joints", p.friction_joints, [0.0, 0.0]),
+            )
+            if list(value) != default
+        ]
+        if changed:
+            raise ConfigError(
+                f"plant.{changed[0]} does not apply to plant.engine = 'mujoco-gym' (its file "
+                "sets masses and damping); use plant.engine = 'mujoco' instead"
+            )
+        return MuJoCoPlant.gymnasium(dt)
+    damping = (p.friction_cart, *p.friction_joints)
+    return MuJoCoPlant.from_system(system, dt, p.substeps, p.integrator, damping)
