@@ -12,9 +12,15 @@ authors' code did — replaced by a fresh random sequence uniform in [-init_scal
 init_scale] at every step (``warm_start="random"``).  Step 0 always starts from such a
 random sequence (the paper's Algorithm 1) unless ``init_scale == 0``.
 
-Safety: if a solve is not finite, the controller answers with the previous plan shifted
-one step (its last good plan), and with zero force if even that is not finite; the
-``fallback`` flag in the step info says so.  No NaN control ever leaves ``step``.
+Safety, all inside the compiled step: a solve whose status is ``DIVERGED`` (NaN/inf
+rollout or cost) or whose plan (controls, states, gains) has any non-finite entry is
+discarded; the controller answers with the previous plan shifted one step (its last good
+plan), and with zero force if even that is not finite; the ``fallback`` flag in the step
+info says so.  No NaN control ever leaves ``step``.  A DDP solve that ends with a singular
+Q_uu (``BACKWARD_PASS_FAILED``: indefinite up to mu_max) or a failed line search
+(``LINE_SEARCH_FAILED``) keeps the best plan it accepted, which is the warm start -- the
+last good plan, shifted and re-rolled through its feedback gains -- when no iteration was
+accepted; ``status`` in the step info reports it, and ``swingup sweep`` counts such steps.
 """
 
 from __future__ import annotations
@@ -72,8 +78,11 @@ def _random_plan(key, problem: Problem, scale) -> jax.Array:
 def _next_state(
     state: PlanState, ok, us, xs, K, key, reg
 ) -> tuple[jax.Array, PlanState, jax.Array]:
-    """Pick the solved plan if ``ok`` else the previous one (already aligned to now); return
-    its first control (zero if not finite), the shifted plan and the fallback flag."""
+    """Pick the solved plan if ``ok`` and entirely finite, else the previous one (already
+    aligned to now); return its first control (zero if not finite), the shifted plan and
+    the fallback flag."""
+    finite_plan = jnp.all(jnp.isfinite(us)) & jnp.all(jnp.isfinite(xs)) & jnp.all(jnp.isfinite(K))
+    ok = ok & finite_plan
     keep = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
     us, xs, K = keep(us, state.us), keep(xs, state.xs), keep(K, state.K)
     u = us[0]

@@ -1,0 +1,232 @@
+"""Plant != model, disturbances, and failure handling inside the compiled control step."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from swingup import CartDoublePendulum, Discretization
+from swingup.config import Config, apply_overrides
+from swingup.control import DDPController
+from swingup.control.mpc import StepInfo
+from swingup.costs import TrackingCost
+from swingup.experiments import build_plant, get_preset
+from swingup.plant import Friction, Plant, serial_chain_damping
+from swingup.problem import Problem
+from swingup.sim import simulate, simulate_timed
+from swingup.solvers.ddp import DDPSettings
+from swingup.status import Status
+
+DT = 0.1
+A_DI = jnp.array([[1.0, DT], [0.0, 1.0]])
+B_DI = jnp.array([[0.0], [DT]])
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Mass:
+    """A 1 kg mass, x = (position, velocity), exact zero-order-hold step of ``DT``."""
+
+    dt: float = DT
+    state_dim: int = dataclasses.field(default=2, metadata=dict(static=True))
+    control_dim: int = dataclasses.field(default=1, metadata=dict(static=True))
+
+    def step(self, x, u):
+        return A_DI @ x + B_DI @ u
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Recorder:
+    """A controller that applies a constant force and returns what it saw as its state."""
+
+    force: float = 0.0
+
+    def init(self, x0, key):
+        return jnp.zeros_like(x0)
+
+    def step(self, x, state):
+        info = StepInfo(jnp.nan, jnp.asarray(0), jnp.asarray(Status.CONVERGED), False, jnp.nan)
+        return jnp.full((1,), self.force), x, info
+
+
+def _seen_states(controller, plant, x0, steps, key):
+    """States the controller saw, via a scan that keeps the recorder's state."""
+
+    def tick(carry, _):
+        x, pstate = carry
+        y = plant.observe(x, pstate)
+        u, _, _ = controller.step(y, None)
+        return (plant.dynamics.step(x, plant.force(u, pstate)), plant.advance(pstate)), y
+
+    _, ys = jax.lax.scan(tick, (x0, plant.init(key)), None, length=steps)
+    return ys
+
+
+def test_noise_free_plant_reproduces_the_bare_discretization_exactly():
+    system = Mass()
+    ctrl = Recorder(force=0.7)
+    x0 = jnp.array([1.0, -0.5])
+    key = jax.random.key(4)
+    bare = simulate(ctrl, system, x0, 30, key)
+    wrapped = simulate(ctrl, Plant(system), x0, 30, key)
+    np.testing.assert_array_equal(bare.states, wrapped.states)
+    timed = simulate_timed(ctrl, Plant(system), x0, 30, key)
+    np.testing.assert_allclose(timed.states, bare.states, rtol=1e-12, atol=1e-12)
+
+
+def test_measurement_noise_has_the_requested_spread_and_is_reproducible():
+    sigma = jnp.array([0.01, 0.5])
+    plant = Plant(Mass(), measurement_noise=sigma)
+    x0 = jnp.array([1.0, 0.0])  # at rest, no force: the true state stays x0
+    ys = _seen_states(Recorder(), plant, x0, 4000, jax.random.key(0))
+    np.testing.assert_allclose(np.std(ys - x0, axis=0), sigma, rtol=0.05)
+    assert np.all(np.abs(np.mean(ys - x0, axis=0)) < 4 * np.asarray(sigma) / np.sqrt(4000))
+    again = _seen_states(Recorder(), plant, x0, 4000, jax.random.key(0))
+    np.testing.assert_array_equal(ys, again)
+    other = _seen_states(Recorder(), plant, x0, 4000, jax.random.key(1))
+    assert not np.allclose(ys, other)
+
+
+def test_actuator_limit_force_noise_and_impulse_on_a_mass():
+    """x = (position, velocity) of a 1 kg mass: velocity changes by f dt per step."""
+    mass = Mass()
+    # saturation: command 50 N, limit 3 N -> dv = 0.3 m/s per step
+    sat = simulate(
+        Recorder(force=50.0), Plant(mass, u_max=3.0), jnp.zeros(2), 10, jax.random.key(0)
+    )
+    np.testing.assert_allclose(np.diff(sat.states[:, 1]), 3.0 * DT, rtol=1e-12)
+    assert np.all(np.asarray(sat.controls) == 50.0)  # the command is recorded, not the force
+    # a 2 N s impulse at step 4, repeated every 3 steps: dv = 2 m/s at steps 4, 7
+    kick = Plant(mass, impulse=2.0, impulse_step=4, impulse_period=3)
+    out = simulate(Recorder(), kick, jnp.zeros(2), 9, jax.random.key(0))
+    dv = np.diff(np.asarray(out.states[:, 1]))
+    np.testing.assert_allclose(dv, [0, 0, 0, 0, 2, 0, 0, 2, 0], atol=1e-12)
+    # white force noise: velocity increments have std sigma * dt
+    noisy = Plant(mass, force_noise=4.0)
+    out = simulate(Recorder(), noisy, jnp.zeros(2), 3000, jax.random.key(1))
+    assert np.std(np.diff(np.asarray(out.states[:, 1]))) == pytest.approx(4.0 * DT, rel=0.05)
+
+
+def test_plant_config_scales_parameters_and_is_recorded():
+    config = apply_overrides(
+        get_preset("default"),
+        {"plant.scale": "1.2,0.8,1.1,0.9,1.05", "plant.measurement_noise": [0.01] * 6},
+    )
+    plant = build_plant(config)
+    system = plant.dynamics.system
+    assert (system.m0, system.m1, system.m2) == pytest.approx((1.2, 0.08, 0.11))
+    assert (system.L1, system.L2) == pytest.approx((0.45, 0.525))
+    assert plant.dynamics.substeps == 10 and plant.dynamics.integrator == "rk4"
+    saved = config.to_dict()["plant"]
+    assert saved["scale"] == [1.2, 0.8, 1.1, 0.9, 1.05] and saved["measurement_noise"] == [0.01] * 6
+    assert apply_overrides(Config(), config.to_dict()).plant == config.plant
+    friction = build_plant(apply_overrides(config, {"plant.friction_cart": 0.5}))
+    assert isinstance(friction.dynamics.system, Friction)
+
+
+def test_friction_dissipates_energy_and_vanishes_at_zero():
+    model = CartDoublePendulum()
+    B = serial_chain_damping(0.5, [0.02, 0.01])
+    assert np.all(np.linalg.eigvalsh(np.asarray(B)) >= -1e-15)
+    np.testing.assert_allclose(
+        B, [[0.5, 0.0, 0.0], [0.0, 0.03, -0.01], [0.0, -0.01, 0.01]], rtol=1e-12
+    )
+    x = jnp.array([0.1, 0.4, 2.0, -1.5, 2.5, 3.0])
+    step = Discretization(Friction(model, B), 0.05, "rk4", 2)
+
+    @jax.jit
+    def check(x):
+        undamped = Friction(model, jnp.zeros((3, 3))).ode(x, 0.3) - model.ode(x, 0.3)
+        power = jax.grad(model.energy)(x) @ Friction(model, B).ode(x, 0.0)  # dE/dt at u = 0
+        xs = jax.lax.scan(lambda z, _: (step.step(z, jnp.zeros(1)),) * 2, x, None, length=40)[1]
+        return undamped, power, jax.vmap(model.energy)(xs[::10])
+
+    undamped, power, energies = check(x)
+    np.testing.assert_allclose(undamped, 0.0, atol=1e-12)
+    qd = x[jnp.array([1, 3, 5])]
+    assert float(power) == pytest.approx(-float(qd @ B @ qd), rel=1e-9)  # dE/dt = -qd^T B qd
+    e = np.asarray(energies)
+    assert np.all(np.diff(e) < 0) and e[-1] < 0.9 * float(model.energy(x))
+
+
+# --- failure handling inside the compiled step -------------------------------------------
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class BlowsUp(Mass):
+    """The mass, but its step is NaN beyond |position| > 5."""
+
+    def step(self, x, u):
+        nxt = A_DI @ x + B_DI @ u
+        return jnp.where(jnp.abs(x[0]) > 5.0, jnp.nan, nxt)
+
+
+def _controller(system, R=0.1, u_max=2.0, **settings):
+    cost = TrackingCost(
+        Q=jnp.array([1.0, 0.1]), R=R, terminal_scale=10.0, target=jnp.zeros(2), angle_indices=()
+    )
+    problem = Problem(system, cost, 10, u_max)
+    return DDPController(problem, DDPSettings(max_iterations=20, **settings), init_scale=0.5)
+
+
+STEP = jax.jit(lambda c, x, s: c.step(x, s))
+
+
+@pytest.mark.parametrize(
+    "case, controller, x, status, fallback",
+    [
+        ("nan rollout", _controller(BlowsUp()), [9.0, 0.0], Status.DIVERGED, True),
+        (
+            "singular Q_uu",
+            _controller(Mass(), R=-5.0, mu_max=1e-3),
+            [1.0, 0.0],
+            Status.BACKWARD_PASS_FAILED,
+            False,
+        ),
+        (
+            "failed line search",
+            _controller(Mass(), accept_ratio=1e9, mu_max=1e-3),
+            [1.0, 0.0],
+            Status.LINE_SEARCH_FAILED,
+            False,
+        ),
+        ("nan measurement", _controller(Mass()), [math.nan, 0.0], None, True),
+    ],
+)
+def test_solver_failures_are_reported_and_answered_safely(case, controller, x, status, fallback):
+    x0 = jnp.array([1.0, 0.0])
+    state = controller.init(x0, jax.random.key(0))
+    u_good, state, info = STEP(controller, x0, state)
+    assert not bool(info.fallback)
+    previous = state.us
+    u, new, info = STEP(controller, jnp.array(x), state)
+    if status is not None:
+        assert Status(int(info.status)) == status, case
+    assert bool(info.fallback) == fallback, case
+    assert bool(jnp.all(jnp.isfinite(u))) and float(jnp.max(jnp.abs(u))) <= 2.0
+    assert all(bool(jnp.all(jnp.isfinite(a))) for a in (new.us, new.xs, new.K))
+    if fallback:  # the last good plan, shifted, is applied
+        np.testing.assert_allclose(u, previous[0])
+
+
+def test_closed_loop_never_feeds_nan_to_the_plant():
+    """The plant blows up the model's predictions beyond |p| > 5 -- every solve diverges
+    there -- yet every control applied is finite."""
+    controller = _controller(BlowsUp())
+    out = jax.jit(simulate, static_argnums=3)(
+        controller,
+        Plant(Mass(), impulse=60.0),
+        jnp.array([0.0, 0.0]),
+        30,
+        jax.random.key(0),
+    )
+    assert np.all(np.isfinite(np.asarray(out.controls)))
+    assert int(np.sum(np.asarray(out.info.status) == Status.DIVERGED)) > 0
+    assert int(np.sum(np.asarray(out.info.fallback))) > 0
