@@ -36,7 +36,7 @@ class Problem:
     @property
     def bound(self) -> jax.Array:
         """u_max broadcast to (m,); inf where unbounded."""
-        u_max = jnp.inf if self.u_max is None else jnp.asarray(self.u_max, dtype=float)
+        u_max = jnp.inf if self.u_max is None else jnp.asarray(self.u_max)
         return jnp.broadcast_to(u_max, (self.control_dim,))
 
     @property

@@ -44,6 +44,8 @@ import jax.numpy as jnp
 
 from swingup.problem import Problem
 from swingup.solvers.box_qp import box_qp
+from swingup.solvers.small_linalg import mm
+from swingup.solvers.small_linalg import solve as small_solve
 from swingup.status import Status
 
 
@@ -193,19 +195,19 @@ def backward_pass(
     (traced: 1 for full DDP, 0 for a Gauss-Newton pass without recompiling).
     """
     n, m = problem.state_dim, problem.control_dim
-    eye_n, eye_m = jnp.eye(n), jnp.eye(m)
+    eye_m = jnp.eye(m)
 
     def knot(carry, inputs):
         V_x, V_xx, dV1, dV2, ok = carry
         x, u, f_x, f_u, l_x, l_u, l_xx, l_uu, l_ux, f_zz = inputs
-        V_xx_reg = V_xx + reg.mu1 * eye_n
-        Q_x = l_x + f_x.T @ V_x
-        Q_u = l_u + f_u.T @ V_x
-        Q_xx = l_xx + f_x.T @ V_xx @ f_x
-        Q_uu = l_uu + f_u.T @ V_xx @ f_u
-        Q_ux = l_ux + f_u.T @ V_xx @ f_x
-        Q_uu_reg = l_uu + f_u.T @ V_xx_reg @ f_u + reg.mu2 * eye_m
-        Q_ux_reg = l_ux + f_u.T @ V_xx_reg @ f_x
+        Vxx_fx, Vxx_fu = mm(V_xx, f_x), mm(V_xx, f_u)
+        Q_x = l_x + mm(V_x, f_x)
+        Q_u = l_u + mm(V_x, f_u)
+        Q_xx = l_xx + mm(f_x.T, Vxx_fx)
+        Q_uu = l_uu + mm(f_u.T, Vxx_fu)
+        Q_ux = l_ux + mm(f_u.T, Vxx_fx)
+        Q_uu_reg = Q_uu + reg.mu1 * mm(f_u.T, f_u) + reg.mu2 * eye_m
+        Q_ux_reg = Q_ux + reg.mu1 * mm(f_u.T, f_x)
         if second_order:
             T = tensor_weight * jnp.einsum("i,ijk->jk", V_x, f_zz)
             Q_xx = Q_xx + T[:n, :n]
@@ -216,12 +218,13 @@ def backward_pass(
         Q_uu_reg = 0.5 * (Q_uu_reg + Q_uu_reg.T)
         k, free, pd = box_qp(Q_uu_reg, Q_u, -problem.bound - u, problem.bound - u)
         H_free = jnp.where(free[:, None] & free[None, :], Q_uu_reg, eye_m)
-        K = -jnp.linalg.solve(H_free, jnp.where(free[:, None], Q_ux_reg, 0.0))
-        V_x = Q_x + K.T @ Q_uu @ k + K.T @ Q_u + Q_ux.T @ k
-        V_xx = Q_xx + K.T @ Q_uu @ K + K.T @ Q_ux + Q_ux.T @ K
+        K = -small_solve(H_free, jnp.where(free[:, None], Q_ux_reg, 0.0))
+        Quu_K, Quu_k = mm(Q_uu, K), mm(Q_uu, k)
+        V_x = Q_x + mm(K.T, Quu_k) + mm(K.T, Q_u) + mm(Q_ux.T, k)
+        V_xx = Q_xx + mm(K.T, Quu_K) + mm(K.T, Q_ux) + mm(Q_ux.T, K)
         V_xx = 0.5 * (V_xx + V_xx.T)
         finite = jnp.all(jnp.isfinite(V_xx)) & jnp.all(jnp.isfinite(k)) & jnp.all(jnp.isfinite(K))
-        carry = (V_x, V_xx, dV1 + k @ Q_u, dV2 + 0.5 * k @ Q_uu @ k, ok & pd & finite)
+        carry = (V_x, V_xx, dV1 + mm(k, Q_u), dV2 + 0.5 * mm(k, Quu_k), ok & pd & finite)
         return carry, (k, K)
 
     init = (d.lN_x, d.lN_xx, jnp.zeros(()), jnp.zeros(()), jnp.array(True))
@@ -236,7 +239,7 @@ def _forward(problem: Problem, x0, xs, us, k, K, alpha):
 
     def step(x, inputs):
         x_bar, u_bar, k_t, K_t = inputs
-        u = problem.clip(u_bar + alpha * k_t + K_t @ (x - x_bar))
+        u = problem.clip(u_bar + alpha * k_t + mm(K_t, x - x_bar))
         return problem.dynamics.step(x, u), (x, u)
 
     x_last, (xs_new, us_new) = jax.lax.scan(step, x0, (xs[:-1], us, k, K))

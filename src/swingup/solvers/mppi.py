@@ -85,6 +85,7 @@ class MPPISettings:
     relative_temperature: bool = field(default=False, metadata=dict(static=True))
     handover: bool = field(default=False, metadata=dict(static=True))
     energy_shaping: bool = field(default=False, metadata=dict(static=True))
+    dtype: str = field(default="float64", metadata=dict(static=True))
     sigma: float = 80.0
     temperature: float = 0.1
     noise_smoothing: float = 0.0
@@ -125,7 +126,7 @@ class Update(NamedTuple):
 
 def sample_noise(key: jax.Array, settings: MPPISettings, shape: tuple[int, int, int], sigma):
     """Gaussian perturbations (K, H, m), low-pass filtered in time by ``noise_smoothing``."""
-    white = jax.random.normal(key, shape)
+    white = jax.random.normal(key, shape, jnp.result_type(sigma))
     beta = settings.noise_smoothing
 
     def filt(prev, w):
@@ -212,8 +213,8 @@ def rollout_costs(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: j
 
     def tick(carry, v):
         x, total = carry
-        v = policy(x, v)
-        return (step(x, v), total + stage(x, v)), v
+        v = policy(x, v).astype(x.dtype)  # a float64 constant must not widen the carry
+        return (step(x, v).astype(x.dtype), total + stage(x, v).astype(total.dtype)), v
 
     x = jnp.broadcast_to(x0, (K, x0.shape[0]))
     zero = jnp.zeros(K, dtype=x0.dtype)
@@ -239,7 +240,7 @@ def update(
         )
         lam = settings.temperature * jnp.maximum(spread, 1e-12)
     else:
-        lam = jnp.asarray(settings.temperature, dtype=float)
+        lam = jnp.asarray(settings.temperature, dtype=state_costs.dtype)
     control_term = settings.control_cost * lam * jnp.einsum("hm,khm->k", us / sigma**2, eps)
     costs = jnp.where(finite, state_costs + control_term, jnp.inf)
     baseline = jnp.min(costs)
@@ -256,26 +257,58 @@ def plan_rollout(problem: Problem, settings: MPPISettings, x0: jax.Array, us: ja
     ``handover``, the LQR feedback replaces ``us`` wherever ``V(x) < handover_level``)."""
 
     def tick(x, u):
-        u = _policy(problem, settings, x, u)
-        x_next = problem.dynamics.step(x, u)
+        u = _policy(problem, settings, x, u).astype(x.dtype)
+        x_next = problem.dynamics.step(x, u).astype(x.dtype)
         return x_next, (x_next, u)
 
     _, (xs, us) = jax.lax.scan(tick, x0, us)
     return jnp.concatenate([x0[None], xs]), us
 
 
+def _cast_floats(tree, dtype):
+    """Every floating leaf of ``tree`` (Python floats included) as an array of ``dtype``."""
+
+    def cast(a):
+        return jnp.asarray(a, dtype) if jnp.issubdtype(jnp.result_type(a), jnp.floating) else a
+
+    return jax.tree.map(cast, tree)
+
+
 def solve(
     problem: Problem, x0: jax.Array, us: jax.Array, key: jax.Array, settings: MPPISettings
 ) -> MPPIResult:
     """Refine the nominal ``us`` (H, m) by ``settings.iterations`` MPPI updates from ``x0``
-    (or, with ``handover``, return the LQR plan when ``x0`` is in its region)."""
+    (or, with ``handover``, return the LQR plan when ``x0`` is in its region).
+
+    With ``settings.dtype = "float32"`` the sampling, rollouts and weights run in single
+    precision (problem and settings cast leaf by leaf); the result is returned in float64.
+    """
+    if settings.dtype == "float64":
+        return _solve(problem, x0, us, key, settings)
+    if settings.dtype != "float32":
+        raise ConfigError(f"MPPI dtype must be 'float32' or 'float64', got {settings.dtype!r}")
+    work = jnp.float32
+    res = _solve(
+        _cast_floats(problem, work),
+        jnp.asarray(x0, work),
+        jnp.asarray(us, work),
+        key,
+        _cast_floats(settings, work),
+    )
+    return _cast_floats(res, jnp.float64)
+
+
+def _solve(
+    problem: Problem, x0: jax.Array, us: jax.Array, key: jax.Array, settings: MPPISettings
+) -> MPPIResult:
     s = settings
     if s.handover and (s.value_matrix is None or s.lqr_gain is None):
         raise ConfigError("MPPI handover needs value_matrix and lqr_gain (see lqr_terminal)")
     H, m = problem.horizon, problem.control_dim
-    x0 = jnp.asarray(x0, dtype=float)
-    sigma = jnp.broadcast_to(jnp.asarray(s.sigma, dtype=float), (m,))
-    us = jnp.asarray(us, dtype=float).reshape(H, m)
+    ft = jnp.dtype(s.dtype)
+    x0 = jnp.asarray(x0, dtype=ft)
+    sigma = jnp.broadcast_to(jnp.asarray(s.sigma, dtype=ft), (m,))
+    us = jnp.asarray(us, dtype=ft).reshape(H, m)
     us = problem.clip(jnp.where(jnp.isfinite(us), us, 0.0))
 
     def sampled(us):
@@ -288,10 +321,11 @@ def solve(
                 eps = eps.at[0].set(0.0)
             upd = update(problem, x0, us, eps, sigma_i, s)
             new_us = jnp.where(jnp.all(jnp.isfinite(upd.us)), upd.us, us)
-            return (new_us, upd.effective_samples, jnp.min(upd.costs)), None
+            new = (new_us, upd.effective_samples, jnp.min(upd.costs))
+            return jax.tree.map(lambda a, b: a.astype(b.dtype), new, carry), None
 
         keys = jax.random.split(key, s.iterations)
-        init = (us, jnp.asarray(float(s.samples)), jnp.asarray(jnp.inf))
+        init = (us, jnp.asarray(s.samples, ft), jnp.asarray(jnp.inf, ft))
         (us, ess, best), _ = jax.lax.scan(one, init, (keys, jnp.arange(s.iterations)))
         xs, us = plan_rollout(problem, s, x0, us)
         return xs, us, ess, best
@@ -300,7 +334,7 @@ def solve(
 
         def handed_over(us):
             xs, us = plan_rollout(problem, s, x0, us)
-            nan = jnp.asarray(jnp.nan)
+            nan = jnp.asarray(jnp.nan, ft)
             return xs, us, nan, nan
 
         inside = in_region(problem, s, x0)

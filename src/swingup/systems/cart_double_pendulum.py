@@ -53,23 +53,18 @@ def _check_positive(name: str, value) -> None:
         raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
 
 
-def _solve_spd3(D: jax.Array, b: jax.Array) -> jax.Array:
-    """Solve D y = b for a symmetric positive definite 3x3 D by an unrolled Cholesky
-    factorisation D = L L^T.  Same arithmetic as LAPACK's potrf/potrs, but as a dozen
-    scalar operations that XLA fuses, instead of a library call per (batched) solve."""
-    l11 = jnp.sqrt(D[0, 0])
-    l21 = D[1, 0] / l11
-    l31 = D[2, 0] / l11
-    l22 = jnp.sqrt(D[1, 1] - l21**2)
-    l32 = (D[2, 1] - l31 * l21) / l22
-    l33 = jnp.sqrt(D[2, 2] - l31**2 - l32**2)
-    z1 = b[0] / l11
-    z2 = (b[1] - l21 * z1) / l22
-    z3 = (b[2] - l31 * z1 - l32 * z2) / l33
-    y3 = z3 / l33
-    y2 = (z2 - l32 * y3) / l22
-    y1 = (z1 - l21 * y2 - l31 * y3) / l11
-    return jnp.array([y1, y2, y3])
+def _solve_sym3(a, b, c, d, e, f, r0, r1, r2):
+    """Solve D y = r for the symmetric 3x3 D = [[a, b, c], [b, d, e], [c, e, f]] by its
+    cofactors, y = adj(D) r / det(D).  Scalars in, scalars out: one division and a few
+    dozen multiply-adds that XLA fuses, no library call and no intermediate 3x3 array
+    (D is SPD and well conditioned here; the residual is at rounding level)."""
+    A00, A01, A02 = d * f - e * e, c * e - b * f, b * e - c * d
+    A11, A12, A22 = a * f - c * c, b * c - a * e, a * d - b * b
+    inv_det = 1.0 / (a * A00 + b * A01 + c * A02)
+    y0 = (A00 * r0 + A01 * r1 + A02 * r2) * inv_det
+    y1 = (A01 * r0 + A11 * r1 + A12 * r2) * inv_det
+    y2 = (A02 * r0 + A12 * r1 + A22 * r2) * inv_det
+    return y0, y1, y2
 
 
 @jax.tree_util.register_dataclass
@@ -131,20 +126,23 @@ class CartDoublePendulum:
     def ode(self, x: jax.Array, u) -> jax.Array:
         """Continuous dynamics x_dot = f(x, u); ``x`` (6,), ``u`` (1,) or scalar -> (6,).
 
-        Solves D q_dd = H u - C q_d - G by Cholesky (D is SPD), never an explicit inverse.
+        Solves D q_dd = H u - C q_d - G in closed form (``_solve_sym3``), never an explicit
+        inverse.  Written in scalars with cos(th1 - th2), sin(th1 - th2) from the angle
+        difference formulas: four transcendentals per call, and XLA fuses the whole
+        evaluation (and its derivatives) into a handful of kernels.
         """
         x = jnp.asarray(x)
         force = jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,))[0]
-        _, d2, d3, _, d5, _, f1, f2 = self._coefficients()
+        d1, d2, d3, d4, d5, d6, f1, f2 = self._coefficients()
         th1, th1_d, th2, th2_d = x[2], x[3], x[4], x[5]
-        s1, s2, s12 = jnp.sin(th1), jnp.sin(th2), jnp.sin(th1 - th2)
-        coriolis = jnp.array(
-            [-d2 * s1 * th1_d**2 - d3 * s2 * th2_d**2, d5 * s12 * th2_d**2, -d5 * s12 * th1_d**2]
-        )
-        gravity = jnp.array([0.0, -f1 * s1, -f2 * s2])
-        rhs = jnp.array([force, 0.0, 0.0]) - coriolis - gravity
-        qdd = _solve_spd3(self.mass_matrix(x), rhs)
-        return jnp.array([x[1], qdd[0], x[3], qdd[1], x[5], qdd[2]])
+        s1, c1, s2, c2 = jnp.sin(th1), jnp.cos(th1), jnp.sin(th2), jnp.cos(th2)
+        s12, c12 = s1 * c2 - c1 * s2, c1 * c2 + s1 * s2
+        w1, w2 = th1_d**2, th2_d**2
+        r0 = force + d2 * s1 * w1 + d3 * s2 * w2  # H u - C q_d - G, row by row
+        r1 = f1 * s1 - d5 * s12 * w2
+        r2 = f2 * s2 + d5 * s12 * w1
+        p_dd, th1_dd, th2_dd = _solve_sym3(d1, d2 * c1, d3 * c2, d4, d5 * c12, d6, r0, r1, r2)
+        return jnp.stack([x[1], p_dd, th1_d, th1_dd, th2_d, th2_dd])
 
     def energy(self, x: jax.Array) -> jax.Array:
         """Total mechanical energy E = 1/2 q_d^T D q_d + f1 cos th1 + f2 cos th2."""

@@ -31,12 +31,15 @@ def semi_implicit_euler(system, x, u, dt):
     """Symplectic (semi-implicit) Euler, as in the paper authors' code.
 
     Velocities first, v+ = v + dt a(x, u); then positions with the new velocity,
-    q+ = q + dt v+.
+    q+ = q + dt v+.  Assembled entry by entry from the static index lists (no
+    gather/scatter, which XLA cannot fuse).
     """
-    pos = jnp.array(system.position_indices)
-    vel = jnp.array(system.velocity_indices)
-    v_next = x[vel] + dt * system.ode(x, u)[vel]
-    return x.at[vel].set(v_next).at[pos].add(dt * v_next)
+    x_dot = system.ode(x, u)
+    out = [x[i] for i in range(x.shape[0])]
+    for p, v in zip(system.position_indices, system.velocity_indices, strict=True):
+        out[v] = x[v] + dt * x_dot[v]
+        out[p] = x[p] + dt * out[v]
+    return jnp.stack(out)
 
 
 def rk4(system, x, u, dt):
