@@ -263,6 +263,8 @@ def validate(config: Config) -> Config:
     for name, value in positive.items():
         if math.isnan(value) or value <= 0:
             raise ConfigError(f"{name} must be positive, got {value}")
+        if math.isinf(value) and name != "u_max":  # u_max = inf means no limit
+            raise ConfigError(f"{name} must be a finite number, got {value}")
     counts = {
         "horizon": config.horizon,
         "steps": config.steps,
@@ -292,8 +294,8 @@ def validate(config: Config) -> Config:
         )
     if any(not math.isfinite(v) for v in config.x0):
         raise ConfigError(f"x0 must be 6 finite numbers, got {config.x0}")
-    if any(v < 0 for v in [*config.cost.Q, config.cost.R]):
-        raise ConfigError("cost weights Q and R must be non-negative")
+    if not all(math.isfinite(v) and v >= 0 for v in [*config.cost.Q, config.cost.R]):
+        raise ConfigError("cost weights Q and R must be finite and non-negative")
     if not 0.0 <= config.mppi.noise_smoothing < 1.0:
         raise ConfigError("mppi.noise_smoothing must be in [0, 1)")
     _validate_plant(config.plant)

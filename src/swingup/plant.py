@@ -36,6 +36,9 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+
+from swingup.errors import ConfigError
 
 MEASUREMENT_STREAM = 1
 FORCE_STREAM = 2
@@ -68,6 +71,18 @@ class Plant:
     impulse: Any = 0.0
     impulse_step: Any = 0
     impulse_period: Any = 0
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("u_max", lambda v: v > 0, "must be positive (inf: no limit)"),
+            ("measurement_noise", lambda v: np.isfinite(v) & (v >= 0), "must be finite and >= 0"),
+            ("force_noise", lambda v: np.isfinite(v) & (v >= 0), "must be finite and >= 0"),
+            ("impulse", np.isfinite, "must be finite"),
+        )
+        for name, ok, rule in checks:
+            value = _concrete(getattr(self, name))
+            if value is not None and not np.all(ok(value)):
+                raise ConfigError(f"Plant {name} {rule}, got {value.tolist()}")
 
     @property
     def dt(self):
@@ -151,6 +166,16 @@ class Friction:
         tau = -self.damping @ x[vel]
         qdd = jnp.linalg.solve(self.system.mass_matrix(x), tau)
         return self.system.ode(x, u).at[vel].add(qdd)
+
+
+def _concrete(value) -> np.ndarray | None:
+    """``value`` as a float array when it is concrete data (not a tracer or placeholder)."""
+    if isinstance(value, jax.core.Tracer):
+        return None
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
 
 
 def serial_chain_damping(cart: float, joints) -> jax.Array:

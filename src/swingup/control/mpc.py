@@ -30,7 +30,9 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
+from swingup.errors import ConfigError
 from swingup.problem import Problem
 from swingup.solvers import ddp, mppi
 from swingup.status import Status
@@ -130,6 +132,19 @@ class MPPIController:
 
     problem: Problem
     settings: mppi.MPPISettings = mppi.MPPISettings()
+
+    def __post_init__(self) -> None:
+        s = self.settings
+        if not isinstance(s, mppi.MPPISettings):
+            return  # a pytree placeholder during unflattening
+        if s.samples < 1 or s.iterations < 1:
+            raise ConfigError(
+                f"MPPI samples and iterations must be >= 1, got {s.samples}, {s.iterations}"
+            )
+        for name in ("sigma", "temperature"):
+            value = getattr(s, name)
+            if not isinstance(value, jax.core.Tracer) and not np.all(np.asarray(value) > 0):
+                raise ConfigError(f"MPPI {name} must be positive, got {value}")
 
     def init(self, x0: jax.Array, key: jax.Array) -> PlanState:
         us = jnp.zeros((self.problem.horizon, self.problem.control_dim))

@@ -1,0 +1,199 @@
+"""Bad input everywhere a user can give it -- command-line flags, a TOML file, the Python
+API -- gets one line naming the problem, a non-zero exit, and no file that looks complete.
+
+One table, one row per (category, surface).  CLI and TOML rows go through ``swingup sweep``
+or ``swingup run`` (``tests/test_cli.py`` has further ``run`` flag cases); every error is
+raised before anything is compiled.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import pytest
+from typer.testing import CliRunner
+
+from swingup import CartDoublePendulum, ConfigError, Discretization
+from swingup.cli import app
+from swingup.config import apply_overrides, load_toml, validate
+from swingup.control import MPPIController
+from swingup.experiments import build_controller, build_plant, build_problem, get_preset
+from swingup.plant import Plant
+from swingup.problem import Problem
+from swingup.sim import simulate
+from swingup.solvers import mppi
+from swingup.sweep import SweepSpec, run_sweep
+
+TOML_TEXT = {
+    "wrong shape": "[plant]\nmeasurement_noise = [0.1, 0.1]\n",
+    "inf dt": "dt = inf\n",
+    "nan sigma": "[mppi]\nsigma = nan\n",
+    "negative length": "[model]\nL2 = -0.5\n",
+    "zero horizon": "horizon = 0\n",
+    "zero samples": "[mppi]\nsamples = 0\n",
+    "negative sigma": "[mppi]\nsigma = -8.0\n",
+    "negative u_max": "[plant]\nu_max = -1.0\n",
+    "unknown preset": 'preset = "nope"\n',
+    "unknown controller": 'controller = "pid"\n',
+    "unknown key": "[plant]\nbogus = 1\n",
+    "malformed": "[plant\nu_max = ",
+    "string for int": 'steps = "many"\n',
+}
+
+
+def _default():
+    return get_preset("default")
+
+
+def _api_simulate(x0):
+    config = apply_overrides(_default(), {"controller": "ilqr"})
+    return simulate(build_controller(config), build_plant(config), x0, 5, jax.random.key(0))
+
+
+# (category, surface, input, needle).  CLI input: argv after `swingup`; TOML input: a key
+# of TOML_TEXT (run as `swingup sweep --config FILE`); API input: a callable.
+CASES = [
+    # wrong shapes
+    ("shape", "cli", ["sweep", "--set", "cost.Q=1,2"], "cost.Q needs 6"),
+    ("shape", "toml", "wrong shape", "plant.measurement_noise needs 6"),
+    ("shape", "api", lambda: _api_simulate(jnp.zeros(4)), "x0 must have shape (6,)"),
+    ("shape", "api", lambda: apply_overrides(_default(), {"plant.scale": [1, 1]}), "needs 5"),
+    # NaN / inf
+    ("nan/inf", "cli", ["sweep", "--noise", "0,nan"], "finite"),
+    ("nan/inf", "cli", ["run", "--set", "model.m0=inf"], "model.m0 must be a finite"),
+    ("nan/inf", "toml", "inf dt", "dt must be a finite"),
+    ("nan/inf", "toml", "nan sigma", "mppi.sigma must be positive"),
+    ("nan/inf", "api", lambda: _api_simulate(jnp.array([0, 0, math.inf, 0, 3, 0])), "finite"),
+    ("nan/inf", "api", lambda: Plant(None, impulse=math.nan), "impulse must be finite"),
+    # non-positive physical and numerical parameters
+    ("mass", "cli", ["sweep", "--set", "model.m0=0"], "model.m0 must be positive"),
+    ("mass", "api", lambda: CartDoublePendulum(m1=0.0), "m1 must be a positive"),
+    ("mass", "api", lambda: build_plant(_scaled(-1.0)), "plant.scale"),
+    ("length", "toml", "negative length", "model.L2 must be positive"),
+    ("length", "api", lambda: CartDoublePendulum(L1=-0.5), "L1 must be a positive"),
+    ("dt", "cli", ["run", "--set", "dt=0"], "dt must be positive"),
+    ("dt", "api", lambda: Discretization(CartDoublePendulum(), -0.05), "dt must be a positive"),
+    ("horizon", "cli", ["sweep", "--set", "horizon=0"], "horizon must be a positive"),
+    ("horizon", "toml", "zero horizon", "horizon must be a positive"),
+    ("horizon", "api", lambda: Problem(None, None, 0), "horizon must be a positive"),
+    ("samples", "toml", "zero samples", "mppi.samples must be a positive"),
+    ("samples", "api", lambda: _mppi(samples=0), "samples and iterations must be >= 1"),
+    ("lambda", "cli", ["sweep", "--set", "mppi.temperature=0"], "mppi.temperature must be"),
+    ("lambda", "api", lambda: _mppi(temperature=-1.0), "temperature must be positive"),
+    ("sigma", "toml", "negative sigma", "mppi.sigma must be positive"),
+    ("sigma", "api", lambda: _mppi(sigma=0.0), "sigma must be positive"),
+    ("u_max", "cli", ["sweep", "--u-max", "30,0"], "u_max must be positive"),
+    ("u_max", "cli", ["run", "--u-max", "-1"], "u_max must be positive"),
+    ("u_max", "toml", "negative u_max", "plant.u_max must be positive"),
+    ("u_max", "api", lambda: Plant(None, u_max=0.0), "u_max must be positive"),
+    # sweep sizes
+    ("episodes", "cli", ["sweep", "--episodes", "0"], "--episodes must be a positive"),
+    ("chunk", "cli", ["sweep", "--chunk-size", "-2"], "--chunk-size must be a positive"),
+    ("workers", "cli", ["sweep", "--workers", "0"], "--workers must be a positive"),
+    ("mismatch", "cli", ["sweep", "--mismatch", "0,1.5"], "mismatch must be a fraction"),
+    # unknown names
+    ("preset", "cli", ["sweep", "--preset", "nope"], "unknown preset 'nope'"),
+    ("preset", "toml", "unknown preset", "unknown preset 'nope'"),
+    ("preset", "api", lambda: get_preset("nope"), "unknown preset 'nope'"),
+    ("controller", "cli", ["sweep", "-c", "ddp,pid"], "unknown controller 'pid'"),
+    ("controller", "toml", "unknown controller", "unknown controller 'pid'"),
+    (
+        "controller",
+        "api",
+        lambda: build_controller(apply_overrides(_default(), {"controller": "pid"})),
+        "unknown controller 'pid'",
+    ),
+    ("key", "cli", ["sweep", "--vary", "mppi.bogus=1,2"], "mppi.bogus"),
+    ("key", "cli", ["sweep", "--vary", "horizon"], "KEY=VALUE"),
+    ("key", "toml", "unknown key", "plant.bogus"),
+    ("key", "api", lambda: apply_overrides(_default(), {"plant.bogus": 1}), "plant.bogus"),
+    ("value type", "toml", "string for int", "steps must be an integer"),
+    # files
+    ("toml", "toml", "malformed", "not valid TOML"),
+    ("toml", "api", lambda: load_toml("/nonexistent/x.toml"), "does not exist"),
+    ("toml", "cli", ["sweep", "--config", "{tmp}"], "cannot read config file"),
+    ("toml", "api", lambda: load_toml("/"), "cannot read config file"),
+    ("out dir", "cli", ["sweep", "--out", "{tmp}/a-file/sweep"], "cannot write to output"),
+    (
+        "out dir",
+        "api",
+        lambda: run_sweep(SweepSpec(_default().to_dict()), "/proc/version/x"),
+        "cannot write to output",
+    ),
+]
+
+
+def _scaled(factor):
+    config = _default()
+    config.plant.scale = [factor] * 5
+    return validate(config)
+
+
+def _mppi(**settings):
+    problem = build_problem(get_preset("paper"))
+    return MPPIController(problem, mppi.MPPISettings(**settings))
+
+
+def _id(case):
+    category, surface, value, _ = case
+    text = value if isinstance(value, str) else " ".join(value) if isinstance(value, list) else ""
+    return f"{category}-{surface}-{text}"[:60]
+
+
+@pytest.fixture(autouse=True)
+def _no_disk_cache(monkeypatch):
+    monkeypatch.setenv("SWINGUP_CACHE_DIR", "")
+
+
+@pytest.mark.parametrize("case", CASES, ids=[_id(c) for c in CASES])
+def test_bad_input_gets_one_line_and_no_files(case, tmp_path):
+    category, surface, value, needle = case
+    out = tmp_path / "out"
+    if surface == "api":
+        with pytest.raises(ConfigError) as err:
+            value()
+        message = str(err.value)
+        assert "\n" not in message and needle in message, message
+        return
+    (tmp_path / "a-file").write_text("a regular file")
+    if surface == "toml":
+        path = tmp_path / "bad.toml"
+        path.write_text(TOML_TEXT[value])
+        args = ["sweep", "--config", str(path)]
+    else:
+        args = [a.format(tmp=tmp_path) for a in value]
+    if "--out" not in args:
+        args += ["--out", str(out)]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), res.stderr
+    assert needle in lines[0], lines[0]
+    assert "Traceback" not in res.output and res.stdout == ""
+    assert not out.exists()
+
+
+def test_ctrl_c_during_a_sweep_exits_130_and_writes_no_summary(tmp_path, monkeypatch):
+    """The first chunk finishes, the second is interrupted: its chunk file and every
+    file of a complete sweep are absent, the finished chunk is kept for a resume."""
+    import swingup.sweep
+
+    calls = []
+
+    def chunk(task):
+        calls.append(task)
+        if len(calls) > 1:
+            raise KeyboardInterrupt
+        swingup.sweep._write_csv(swingup.sweep.Path(task.path), [{"cell": 0, "episode": 0}])
+
+    monkeypatch.setattr(swingup.sweep, "run_chunk", chunk)
+    out = tmp_path / "sweep"
+    res = CliRunner().invoke(app, ["sweep", "--episodes", "4", "--chunk-size", "2", "-o", out])
+    assert res.exit_code == 130
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("interrupted: 2/4 episodes kept"), res.stderr
+    assert sorted(p.name for p in (out / "chunks").iterdir()) == [calls[0].path.split("/")[-1]]
+    for name in ("episodes.csv", "summary.json", "summary.md", "success_map.png"):
+        assert not (out / name).exists()
