@@ -84,3 +84,52 @@ def test_update_returns_the_changed_artists_and_scrolls_with_the_cart():
     assert fixed.ax.get_xlim()[0] <= -2.0 and fixed.ax.get_xlim()[1] >= 2.0
     with pytest.raises(ValueError, match="track_limit"):
         PendulumArtist(fig.add_subplot(), MODEL, track_limit=-1.0)
+
+
+def _swing(steps: int = 40):
+    t = np.arange(steps + 1) * 0.05
+    states = np.zeros((steps + 1, 6))
+    states[:, 0] = 0.5 * np.sin(t)
+    states[:, 2] = states[:, 4] = np.pi * (1 - t / t[-1])
+    return states, 10.0 * np.cos(t[:-1])
+
+
+def test_gif_plays_in_real_time_and_ends_on_the_last_state(tmp_path):
+    from PIL import Image
+
+    from swingup.animation import write_animation
+
+    states, controls = _swing()
+    path = write_animation(tmp_path / "a.gif", MODEL, states, controls, 0.05, size=(200, 150))
+    with Image.open(path) as gif:
+        assert gif.n_frames == 21 and gif.size == (200, 150)  # states 0, 2, ..., 40
+        assert gif.info["duration"] == 100  # 2 steps of 50 ms per frame
+        gif.seek(gif.n_frames - 1)
+        assert gif.info["duration"] == 1000  # the final state held for a second
+        last = np.asarray(gif.convert("RGB"))
+    rows = np.flatnonzero(_mask(last, ORANGE).any(axis=1))
+    assert rows.mean() < 75  # upright at the end: rod 2 above the track (centre row)
+
+
+@pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")  # reading back spawns ffmpeg
+def test_mp4_through_imageio_ffmpeg(tmp_path):
+    import imageio_ffmpeg
+
+    from swingup.animation import write_animation
+
+    states, controls = _swing(20)
+    path = write_animation(tmp_path / "a.mp4", MODEL, states, controls, 0.05)
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = next(reader)
+    assert meta["size"] == (480, 368) and meta["fps"] == 20.0
+    assert sum(1 for _ in reader) == 21 + 19  # every state, then the last held for 1 s
+    assert [p.name for p in tmp_path.iterdir()] == ["a.mp4"]  # no temporary left behind
+
+
+def test_unknown_animation_format_is_a_config_error(tmp_path):
+    from swingup.animation import write_animation
+    from swingup.errors import ConfigError
+
+    states, controls = _swing(4)
+    with pytest.raises(ConfigError, match=r"\.gif or \.mp4"):
+        write_animation(tmp_path / "a.avi", MODEL, states, controls, 0.05)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -141,17 +142,24 @@ def _write_mp4(path: Path, images, size: tuple[int, int], fps: float, hold: int)
     folder = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.stem}."))
     tmp = folder / path.name
     try:
-        writer = imageio_ffmpeg.write_frames(
-            str(tmp), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=16
-        )
-        writer.send(None)  # start ffmpeg
-        last = None
-        for image in images:
-            writer.send(np.ascontiguousarray(image))
-            last = image
-        for _ in range(hold - 1):
-            writer.send(np.ascontiguousarray(last))
-        writer.close()
+        with warnings.catch_warnings():
+            # JAX warns about any fork; subprocess execs ffmpeg at once, which is safe.
+            warnings.filterwarnings("ignore", message="os.fork", category=RuntimeWarning)
+            _send_frames(imageio_ffmpeg, tmp, images, size, fps, hold)
         os.replace(tmp, path)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def _send_frames(imageio_ffmpeg, tmp: Path, images, size, fps: float, hold: int) -> None:
+    writer = imageio_ffmpeg.write_frames(
+        str(tmp), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=16
+    )
+    writer.send(None)  # start ffmpeg
+    last = None
+    for image in images:
+        writer.send(np.ascontiguousarray(image))
+        last = image
+    for _ in range(hold - 1):
+        writer.send(np.ascontiguousarray(last))
+    writer.close()

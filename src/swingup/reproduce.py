@@ -743,14 +743,15 @@ def report_markdown(raw, config: Config, t1, conv, claims, figures, gifs) -> str
         "",
         "Means over the timed runs (1 per initial state unless `--timed-runs`); compile time "
         "is the first compilation of the controller step, never part of the per-step figures. "
-        "[table1.csv](table1.csv)",
+        "Files: [table1.md](table1.md), [table1.csv](table1.csv).",
         "",
         f"## Steps to goal error < {float(raw['threshold']):g} and final state",
         "",
         convergence_markdown(conv),
         "",
         "Mean ± std over the runs that reached the goal (steps) or over all runs (the rest). "
-        "'held' = stayed below the threshold until the end. [convergence.csv](convergence.csv)",
+        "'held' = stayed below the threshold until the end. "
+        "Files: [convergence.md](convergence.md), [convergence.csv](convergence.csv).",
         "",
         "## The paper's claims",
         "",
