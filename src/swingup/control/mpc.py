@@ -143,7 +143,12 @@ class MPPIController:
             )
         for name in ("sigma", "temperature"):
             value = getattr(s, name)
-            if not isinstance(value, jax.core.Tracer) and not np.all(np.asarray(value) > 0):
+            concrete = isinstance(value, int | float | np.ndarray | jax.Array)  # not ArgInfo
+            if (
+                concrete
+                and not isinstance(value, jax.core.Tracer)
+                and not np.all(np.asarray(value) > 0)
+            ):
                 raise ConfigError(f"MPPI {name} must be positive, got {value}")
 
     def init(self, x0: jax.Array, key: jax.Array) -> PlanState:
