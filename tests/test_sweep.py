@@ -1,0 +1,141 @@
+"""``swingup.sweep``: rows per episode, summary, resumability, determinism of chunks."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from swingup.cli import app
+from swingup.config import apply_overrides
+from swingup.experiments import get_preset
+from swingup.sweep import (
+    SweepSpec,
+    draw_episode,
+    episode_outcome,
+    plan_chunks,
+    run_sweep,
+    wilson_interval,
+)
+
+TINY = {"controller": "ilqr", "steps": 6, "horizon": 5, "ddp.max_iterations": 3}
+
+
+def _spec(**kw) -> SweepSpec:
+    base = apply_overrides(get_preset("paper"), TINY).to_dict()
+    kw.setdefault("factors", {"mismatch": [0.0, 0.2]})
+    return SweepSpec(base=base, episodes=3, chunk_size=2, **kw)
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_wilson_interval_matches_known_values():
+    lo, hi = wilson_interval(99, 100)
+    assert (lo, hi) == pytest.approx((0.94551, 0.99823), abs=1e-5)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == pytest.approx(1.0)
+    assert wilson_interval(10, 10)[0] == pytest.approx(0.72246, abs=1e-5)
+
+
+def test_episode_draws_are_in_range_and_common_to_all_cells():
+    spec = _spec()
+    x = np.array([draw_episode(spec, i)[0] for i in range(500)])
+    assert np.all(np.abs(x[:, [2, 4]]) <= np.pi) and np.all(np.abs(x[:, [3, 5]]) <= 2.0)
+    assert np.all(np.abs(x[:, 0]) <= 0.5) and np.all(x[:, 1] == 0.0)
+    assert np.ptp(x[:, 2]) > 6.0  # the whole circle
+    np.testing.assert_array_equal(draw_episode(spec, 7)[0], draw_episode(_spec(), 7)[0])
+
+
+@pytest.mark.parametrize(
+    "errors, impulse_step, cart, cause",
+    [
+        ([1.0, 0.5, 0.1, 0.05, 0.01], -1, 0.0, "success"),
+        ([1.0, 0.5, 0.1, 0.3, 0.01], -1, 0.0, "not_held"),
+        ([1.0, 0.5, 0.4, 0.3, 0.3], -1, 0.0, "never_reached"),
+        ([1.0, 0.5, 0.1, 0.05, 0.01], -1, 0.2, "cart_off"),
+        ([1.0, 0.1, 0.9, 0.1, 0.1], 1, 0.0, "success"),  # knocked out, recovered
+        ([1.0, 0.1, 0.9, 0.5, 0.5], 1, 0.0, "never_reached"),  # not recovered
+        ([1.0, 0.5, 0.1, 0.1, 0.1], 1, 0.0, "down_at_impulse"),
+    ],
+)
+def test_episode_outcome_causes(errors, impulse_step, cart, cause):
+    states = np.zeros((len(errors), 6))
+    states[-1, 0] = cart
+    assert episode_outcome(np.array(errors), states, impulse_step, 0.1)["cause"] == cause
+    states[2, 3] = np.nan
+    assert episode_outcome(np.array(errors), states, impulse_step, 0.1)["cause"] == "nonfinite"
+
+
+def test_sweep_writes_rows_summary_plots_and_resumes(tmp_path):
+    spec = _spec()
+    out = tmp_path / "sweep"
+    seen = []
+    summary = run_sweep(spec, out, progress=lambda d, t: seen.append((d, t)))
+    assert seen[0] == (0, 6) and seen[-1] == (6, 6)
+    rows = _rows(out / "episodes.csv")
+    assert len(rows) == 6 and {r["cause"] for r in rows} <= {"success", "never_reached"}
+    for name in ("summary.md", "success_map.png", "success_vs_mismatch.png"):
+        assert (out / name).stat().st_size > 0
+    saved = json.loads((out / "summary.json").read_text())
+    assert [c["successes"] for c in saved["cells"]] == [c["successes"] for c in summary["cells"]]
+    assert summary["total_nan_controls"] == 0
+    for cell in summary["cells"]:
+        mine = [r for r in rows if int(r["cell"]) == cell["cell"]]
+        assert cell["n"] == 3 and cell["successes"] == sum(r["success"] == "True" for r in mine)
+        assert sum(cell["causes"].values()) == 3
+        assert cell["max_abs_u"] == max(float(r["max_abs_u"]) for r in mine)
+    # mismatch draws differ between cells, initial states do not
+    nominal = [r for r in rows if r["mismatch"] == "0.0"]
+    mismatched = [r for r in rows if r["mismatch"] == "0.2"]
+    assert all(float(r["scale_m1"]) == 1.0 for r in nominal)
+    assert all(0.8 <= float(r["scale_m1"]) <= 1.2 for r in mismatched)
+    assert [r["x0_th1"] for r in nominal] == [r["x0_th1"] for r in mismatched]
+    # resume: remove one chunk and the results; only that chunk is run again, identically
+    tasks = plan_chunks(spec, out)
+    victim = tasks[2].path  # cell 1, episodes 0-1
+    before = open(victim).read()
+    for name in (victim, out / "episodes.csv", out / "summary.json"):
+        os.remove(name)
+    seen.clear()
+    run_sweep(spec, out, progress=lambda d, t: seen.append((d, t)))
+    assert seen == [(4, 6), (6, 6)]
+    assert open(victim).read() == before
+    assert len(_rows(out / "episodes.csv")) == 6
+
+
+def test_a_different_sweep_in_the_same_folder_is_refused(tmp_path):
+    from swingup import ConfigError
+
+    out = tmp_path / "s"
+    out.mkdir()
+    (out / "spec.json").write_text(json.dumps(_spec(seed=1).to_dict()))
+    with pytest.raises(ConfigError, match="holds a different sweep"):
+        run_sweep(_spec(), out)
+
+
+def test_cli_sweep_prints_the_summary_table(tmp_path, monkeypatch):
+    monkeypatch.setenv("SWINGUP_CACHE_DIR", "")
+    args = ["sweep", "--preset", "paper", "-c", "ilqr", "--episodes", "2", "--chunk-size", "2"]
+    args += ["--steps", "6", "--set", "horizon=5", "--set", "ddp.max_iterations=3"]
+    args += ["--impulse", "0,1", "--impulse-step", "3", "--out", str(tmp_path / "s")]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert "| controller | impulse | n | success |" in res.stdout
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert [c["impulse"] for c in summary["cells"]] == [0.0, 1.0]
+    config = json.loads((tmp_path / "s" / "spec.json").read_text())["base"]
+    assert config["plant"]["impulse_step"] == 3
+
+
+@pytest.mark.slow
+def test_workers_give_the_same_rows_as_one_process(tmp_path):
+    spec = _spec(factors={"mismatch": [0.0, 0.2]})
+    run_sweep(spec, tmp_path / "one")
+    run_sweep(spec, tmp_path / "two", workers=2)
+    assert _rows(tmp_path / "one" / "episodes.csv") == _rows(tmp_path / "two" / "episodes.csv")
