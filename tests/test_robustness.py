@@ -230,3 +230,50 @@ def test_closed_loop_never_feeds_nan_to_the_plant():
     assert np.all(np.isfinite(np.asarray(out.controls)))
     assert int(np.sum(np.asarray(out.info.status) == Status.DIVERGED)) > 0
     assert int(np.sum(np.asarray(out.info.fallback))) > 0
+
+
+# --- long horizons ------------------------------------------------------------------------
+
+
+def _long_horizon_solve(horizon: int, controller: str, iterations: int):
+    from swingup.experiments import build_problem
+    from swingup.experiments.build import ddp_settings
+    from swingup.solvers import ddp
+
+    config = apply_overrides(
+        get_preset("default"), {"horizon": horizon, "ddp.max_iterations": iterations}
+    )
+    problem = build_problem(config)
+    settings = ddp_settings(config, second_order=controller == "ddp")
+    x0 = jnp.array([0.0, 0.0, jnp.pi, 0.0, jnp.pi, 0.0])
+    us0 = jax.random.uniform(jax.random.key(0), (horizon, 1), minval=-1.0, maxval=1.0)
+    return jax.jit(lambda x, u: ddp.solve(problem, x, u, settings))(x0, us0)
+
+
+def _assert_healthy(sol):
+    cost = np.asarray(sol.history.cost)
+    cost = cost[np.isfinite(cost)]
+    assert cost.size == int(sol.iterations)
+    assert np.all(np.diff(cost) <= 1e-9 * cost[:-1])  # every iteration keeps or lowers J
+    assert np.all(np.isfinite(np.asarray(sol.xs))) and np.all(np.isfinite(np.asarray(sol.K)))
+    assert float(jnp.max(jnp.abs(sol.us))) <= 30.0 + 1e-9
+
+
+def test_ilqr_at_horizon_200_runs_without_numerical_failure():
+    sol = _long_horizon_solve(200, "ilqr", 40)
+    assert Status(int(sol.status)) == Status.MAX_ITERATIONS
+    _assert_healthy(sol)
+    assert float(sol.history.cost[-1]) < 0.9 * float(sol.history.cost[0])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("horizon", [200, 500])
+def test_ddp_converges_at_long_horizons(horizon):
+    """The paper's backward pass broke down at large horizons; ours converges from the
+    hanging state with a random initial plan (measured: H = 200 in 400 iterations, H = 500
+    in 277), every state finite, and the plan swings both rods up."""
+    sol = _long_horizon_solve(horizon, "ddp", 1000)
+    assert Status(int(sol.status)) == Status.CONVERGED
+    _assert_healthy(sol)
+    top = np.cos(np.asarray(sol.xs[-1])[[2, 4]])
+    assert np.all(top > 0.95)
