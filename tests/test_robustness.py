@@ -277,3 +277,33 @@ def test_ddp_converges_at_long_horizons(horizon):
     _assert_healthy(sol)
     top = np.cos(np.asarray(sol.xs[-1])[[2, 4]])
     assert np.all(top > 0.95)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Feedback:
+    """u = -k x for the mass (a stable closed loop), same interface as the MPC."""
+
+    k: jax.Array
+
+    def init(self, x0, key):
+        return jnp.zeros(())
+
+    def step(self, x, state):
+        info = StepInfo(jnp.nan, jnp.asarray(0), jnp.asarray(Status.CONVERGED), False, jnp.nan)
+        return -(self.k @ x)[None], state, info
+
+
+def test_long_run_in_chunks_matches_simulate_and_compiles_once():
+    from swingup.sim import simulate_long
+
+    ctrl = Feedback(jnp.array([2.0, 3.0]))
+    plant = Plant(Mass(), measurement_noise=jnp.array([0.01, 0.02]), force_noise=0.5)
+    x0, key = jnp.array([1.0, 0.0]), jax.random.key(2)
+    long = simulate_long(ctrl, plant, x0, 60, key, chunk=20)
+    ref = simulate(ctrl, plant, x0, 60, key)
+    np.testing.assert_allclose(long.final_state, ref.states[-1], rtol=1e-12, atol=1e-12)
+    assert long.traces == 1 and long.steps == 60 and len(long.rss_mb) == 3
+    assert long.max_abs_u == pytest.approx(float(jnp.max(jnp.abs(ref.controls))))
+    assert long.nonfinite_controls == long.nonfinite_states == long.fallback_steps == 0
+    assert int(long.status_counts[Status.CONVERGED]) == 60

@@ -149,3 +149,89 @@ def simulate_timed(
     info = jax.tree.map(lambda *leaves: np.stack(leaves), *infos)
     t = np.arange(steps + 1) * float(plant.dt)
     return ClosedLoop(t, np.stack(states), np.stack(controls), info, np.array(times), compile_time)
+
+
+class LongRun(NamedTuple):
+    """Summary of ``simulate_long``: nothing per step is kept."""
+
+    final_state: np.ndarray
+    steps: int
+    max_abs_u: float
+    nonfinite_controls: int
+    nonfinite_states: int
+    fallback_steps: int
+    status_counts: np.ndarray  # (number of Status values,) steps per status
+    traces: int  # times the chunk function was traced (1 = compiled once)
+    rss_mb: list[float]  # resident memory after each chunk (Linux; empty elsewhere)
+
+
+def simulate_long(
+    controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Array, chunk: int = 1000
+) -> LongRun:
+    """A very long closed loop (same step as ``simulate``) in compiled chunks of ``chunk``
+    steps that carry (state, controller state, plant state) from one to the next and
+    return only running statistics, so memory stays constant however long it runs.
+    Runs ``ceil(steps / chunk)`` whole chunks; ``LongRun.steps`` says how many steps."""
+    from swingup.status import Status
+
+    plant = as_plant(plant)
+    x0 = check_state(x0, plant.state_dim)
+    traces = []
+    n_status = len(Status)
+
+    def run_chunk(controller, plant, carry):
+        traces.append(1)
+
+        def tick(c, _):
+            x, cstate, pstate = c
+            u, cstate, info = controller.step(plant.observe(x, pstate), cstate)
+            x_next = plant.dynamics.step(x, plant.force(u, pstate))
+            stats = (
+                jnp.max(jnp.abs(u)),
+                jnp.sum(~jnp.isfinite(u)),
+                jnp.sum(~jnp.isfinite(x_next)),
+                jnp.asarray(info.fallback).astype(int),
+                jax.nn.one_hot(info.status, n_status, dtype=int),
+            )
+            return (x_next, cstate, plant.advance(pstate)), stats
+
+        carry, (umax, bad_u, bad_x, fallback, status) = jax.lax.scan(
+            tick, carry, None, length=chunk
+        )
+        return carry, (
+            jnp.max(umax),
+            jnp.sum(bad_u),
+            jnp.sum(bad_x),
+            jnp.sum(fallback),
+            jnp.sum(status, axis=0),
+        )
+
+    compiled = jax.jit(run_chunk)
+    carry = (x0, controller.init(x0, key), plant.init(plant_key(key)))
+    totals = [0.0, 0, 0, 0, np.zeros(n_status, dtype=int)]
+    rss = []
+    for _ in range(-(-steps // chunk)):
+        carry, stats = compiled(controller, plant, carry)
+        umax, bad_u, bad_x, fallback, status = jax.device_get(stats)
+        totals = [
+            max(totals[0], float(umax)),
+            totals[1] + int(bad_u),
+            totals[2] + int(bad_x),
+            totals[3] + int(fallback),
+            totals[4] + status,
+        ]
+        rss.append(_rss_mb())
+    rss = [r for r in rss if r is not None]
+    return LongRun(np.asarray(carry[0]), -(-steps // chunk) * chunk, *totals, len(traces), rss)
+
+
+def _rss_mb() -> float | None:
+    """Resident set size of this process in MB (Linux /proc), else None."""
+    try:
+        with open("/proc/self/statm") as fh:
+            pages = int(fh.read().split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+    import os
+
+    return pages * os.sysconf("SC_PAGE_SIZE") / 1e6

@@ -7,7 +7,8 @@ draws its initial state (angles uniform in [-pi, pi], rates in +-``rate_range``,
 position in +-``cart_range``, cart speed 0) and its mismatch factors from
 ``numpy.random.default_rng([seed, i])``, the same in every cell (common random numbers:
 cells differ only in the swept factor).  With mismatch delta, every mass and length of the
-plant is the model's times an independent factor uniform in [1 - delta, 1 + delta].
+plant is the model's (times ``plant.scale``) times an independent factor uniform in
+[1 - delta, 1 + delta].
 
 The work is split into *chunks*: ``run_chunk(ChunkTask)`` simulates one cell's episodes
 ``[start, stop)`` as one ``vmap``-ed ``simulate`` call (so memory is bounded by the chunk
@@ -178,7 +179,7 @@ def run_chunk(task: ChunkTask) -> Path:
     indices += [indices[-1]] * (width - len(indices))
     draws = [draw_episode(spec, i) for i in indices]
     x0s = np.stack([d[0] for d in draws])
-    scales = np.stack([1.0 + delta * d[1] for d in draws])
+    scales = np.stack([np.asarray(config.plant.scale) * (1.0 + delta * d[1]) for d in draws])
     plants = []
     for scale in scales:
         episode_config = apply_overrides(config, {"plant.scale": [*map(float, scale)]})
