@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import MultipleLocator, NullFormatter
+from matplotlib.ticker import MaxNLocator, MultipleLocator, NullFormatter
 
 from swingup.metrics import GOAL_THRESHOLD
 
@@ -159,13 +159,14 @@ def plot_comparison(
     axes = fig.subplots(4, 2, sharex=True)
     for label, (states, controls, bold) in runs.items():
         color = CONTROLLER_COLORS.get(label, "tab:purple")
+        errors = np.asarray(goal_error(states))
+        states = whole_turns_to_final(states)
         steps = np.arange(states.shape[1])
         for i, (_, _, angle) in enumerate(STATE_LABELS):
             values = np.degrees(states[..., i]) if angle else states[..., i]
             _band(axes.flat[i], steps, values, color, label, bold)
         u = controls[..., 0]
         _band(axes.flat[6], steps[:-1], u, color, label, bold, steps=True)
-        errors = np.asarray(goal_error(states))
         _band(axes.flat[7], steps, np.where(errors > 0, errors, np.nan), color, label, bold)
     for i, (label, unit, _) in enumerate(STATE_LABELS):
         ax = axes.flat[i]
@@ -188,6 +189,7 @@ def plot_comparison(
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
         ax.set_xlim(0, max(1, len(steps) - 1))
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     for ax in axes[-1]:
         ax.set_xlabel(f"MPC step (dt = {dt:g} s)")
     handles, labels = ax_e.get_legend_handles_labels()
@@ -196,6 +198,8 @@ def plot_comparison(
     fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=False)
     fig.suptitle(
         title + "\nbold: median run (by steps to goal); dashed grey: upright (angles) or zero"
+        "\nangles shifted by whole turns so that each run ends within ±180°",
+        fontsize="medium",
     )
     return fig
 
@@ -206,46 +210,51 @@ def _band_patch():
     return Patch(color="0.5", alpha=0.3, lw=0)
 
 
+def whole_turns_to_final(states: np.ndarray) -> np.ndarray:
+    """``states`` (..., N+1, 6) with each run's angles shifted by whole turns (2 pi) so that
+    its final angles lie in [-pi, pi): every run that ends upright ends at 0, and the
+    curves stay continuous (no wrapping jumps)."""
+    states = np.array(states, dtype=float)
+    for i in (2, 4):
+        final = states[..., -1:, i]
+        turns = np.where(np.isfinite(final), np.round(final / (2 * np.pi)), 0.0)
+        states[..., i] -= 2 * np.pi * turns
+    return states
+
+
 def plot_phase(runs: dict[str, tuple[np.ndarray, np.ndarray, int]], title: str = "") -> Figure:
-    """Paper figure 5: phase portraits (angle vs rate of each rod, cart position vs
-    velocity).  ``runs`` as for ``plot_comparison``; every run thin, the median run bold,
-    start (circle) and end (square) of every run marked, the goal (star) at the origin."""
-    fig = new_figure((13.0, 4.8))
-    axes = fig.subplots(1, 3)
-    pairs = (
-        (2, 3, "rod 1: $\\theta_1$ [deg]", "$\\dot\\theta_1$ [deg/s]", True),
-        (4, 5, "rod 2: $\\theta_2$ [deg]", "$\\dot\\theta_2$ [deg/s]", True),
-        (0, 1, "cart: $p$ [m]", "$\\dot p$ [m/s]", False),
-    )
-    for label, (states, _, bold) in runs.items():
+    """Paper figure 5: phase portraits, one row per controller: angle vs rate of each rod
+    and cart position vs velocity.  ``runs`` as for ``plot_comparison``; every run thin,
+    the median run bold, its start (circle) and every run's end (square) marked, the goal
+    (star) at the origin.  Angles are shifted by whole turns as in ``whole_turns_to_final``."""
+    from matplotlib.lines import Line2D
+
+    fig = new_figure((13.0, 3.6 * len(runs) + 0.8))
+    axes = np.atleast_2d(fig.subplots(len(runs), 3))
+    pairs = ((2, 3, "rod 1: $\\theta_1$ [deg]", "$\\dot\\theta_1$ [deg/s]", True),
+             (4, 5, "rod 2: $\\theta_2$ [deg]", "$\\dot\\theta_2$ [deg/s]", True),
+             (0, 1, "cart: $p$ [m]", "$\\dot p$ [m/s]", False))  # fmt: skip
+    for row, (label, (states, _, bold)) in zip(axes, runs.items(), strict=True):
         color = CONTROLLER_COLORS.get(label, "tab:purple")
-        for ax, (i, j, _, _, angle) in zip(axes, pairs, strict=True):
+        states = whole_turns_to_final(states)
+        for ax, (i, j, xlabel, ylabel, angle) in zip(row, pairs, strict=True):
             scale = np.degrees(1.0) if angle else 1.0
             x, y = states[..., i] * scale, states[..., j] * scale
             for r in range(len(states)):
                 ax.plot(x[r], y[r], color=color, lw=0.6, alpha=0.35)
-            ax.plot(x[bold], y[bold], color=color, lw=2.0, label=f"{label} (median run)")
+            ax.plot(x[bold], y[bold], color=color, lw=2.0)
             ax.plot(x[:, -1], y[:, -1], "s", color=color, ms=5, mec="black", mew=0.5)
             ax.plot(x[bold, 0], y[bold, 0], "o", color=color, ms=7, mec="black")
-    for ax, (_, _, xlabel, ylabel, angle) in zip(axes, pairs, strict=True):
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel(ylabel)
-        goals = [0.0]
-        if angle:
-            lo, hi = ax.get_xlim()
-            goals = 360.0 * np.arange(np.ceil(lo / 360.0), np.floor(hi / 360.0) + 1)
-        ax.plot(goals, np.zeros_like(goals), "*", color="tab:red", ms=12, mec="black", zorder=5)
-        ax.axhline(0.0, color="0.5", lw=0.8, ls="--", zorder=0)
-        ax.grid(True, alpha=0.3)
-    handles, labels = axes[0].get_legend_handles_labels()
-    from matplotlib.lines import Line2D
-
-    handles += [
-        Line2D([], [], ls="", marker="o", color="0.5", mec="black"),
-        Line2D([], [], ls="", marker="s", color="0.5", mec="black"),
-        Line2D([], [], ls="", marker="*", color="tab:red", mec="black", ms=12),
-    ]
-    labels += ["start", "end of each run", "goal (upright)"]
+            ax.plot([0.0], [0.0], "*", color="tab:red", ms=13, mec="black", zorder=5)
+            ax.axhline(0.0, color="0.5", lw=0.8, ls="--", zorder=0)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(f"{label}: {ylabel}")
+            ax.grid(True, alpha=0.3)
+    handles = [Line2D([], [], color="0.3", lw=2.0), Line2D([], [], color="0.3", lw=0.6),
+               Line2D([], [], ls="", marker="o", color="0.5", mec="black"),
+               Line2D([], [], ls="", marker="s", color="0.5", mec="black"),
+               Line2D([], [], ls="", marker="*", color="tab:red", mec="black", ms=12)]  # fmt: skip
+    labels = ["median run", "other runs", "start", "end of each run", "goal (upright, cart at 0)"]
     fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=False)
-    fig.suptitle(title)
+    fig.suptitle(title + "\nangles shifted by whole turns so that each run ends within ±180°")
     return fig

@@ -70,6 +70,11 @@ PAPER_STEPS = {"ddp": 24.2, "ilqr": 24.2, "mppi": 40.3}
 DEFAULT_HORIZONS = (10, 40)
 #: |final cart position| above this counts as "the cart did not return" [m].
 CART_TOLERANCE = 0.05
+#: Growth in the share of Gauss-Newton retries (longest vs shortest horizon) that counts
+#: as "Q_uu is ill-conditioned more often at long horizons".
+GN_SHARE_MARGIN = 0.1
+#: Timed and batched runs "agree" while their states differ by less than this.
+AGREEMENT = 1e-6
 FIGURES = {
     "upper_right": "fig4_upper_right.png",
     "horizontal": "fig3_horizontal.png",
@@ -468,10 +473,18 @@ def verdicts(raw: Mapping[str, np.ndarray], m: Mapping[str, np.ndarray] | None =
         )
         failures = bad.sum(axis=1)
         gn = 1.0 - np.nanmean(raw["horizon_newton_share"], axis=1)
-        long = [i for i, h in enumerate(horizons) if h > 10]
-        verdict = "holds" if any(failures[i] > 0 for i in long) else "does not hold"
-        if not long:
+        # "holds" if a solve beyond the shortest horizon fails; "depends" if none fails but
+        # Q_uu is indefinite markedly more often at the longest horizon than the shortest.
+        order = np.argsort(horizons)
+        short, longest = order[0], order[-1]
+        if len(horizons) < 2:
             verdict = "not tested"
+        elif any(failures[i] > failures[short] for i in order[1:]):
+            verdict = "holds"
+        elif gn[longest] > gn[short] + GN_SHARE_MARGIN:
+            verdict = "depends"
+        else:
+            verdict = "does not hold"
         evidence = "; ".join(
             f"H = {h}: {failures[i]}/{R} failed, {100 * gn[i]:.0f}% of passes needed the "
             f"Gauss-Newton retry (Q_uu indefinite), max μ {np.nanmax(raw['horizon_mu_max'][i]):.3g}"
@@ -481,7 +494,13 @@ def verdicts(raw: Mapping[str, np.ndarray], m: Mapping[str, np.ndarray] | None =
             (
                 "Long horizons make DDP numerically unstable",
                 verdict,
-                f"open-loop full DDP from hanging, random initial controls: {evidence}",
+                f"open-loop full DDP from hanging, random initial controls: {evidence}"
+                + (
+                    "; no solve fails, but the exact Hessian is indefinite more often at "
+                    "long horizons and the solver needs its Gauss-Newton fallback"
+                    if verdict == "depends"
+                    else ""
+                ),
             )
         )
     else:
@@ -673,7 +692,7 @@ def write_outputs(
                 raw["states"][c, down, r],
                 raw["controls"][c, down, r],
                 dt,
-                title=f"{LABELS[n]}, {config.preset} preset, run {r}",
+                title=f"{LABELS[n]}, {config.preset} preset, seed {int(raw['seeds'][r])}",
             )
             gifs.append((LABELS[n], path.name))
     _write_text(out / "report.md", report_markdown(raw, config, t1, conv, claims, figures, gifs))
@@ -717,12 +736,29 @@ def _differences(config: Config) -> list[str]:
     return notes
 
 
+def _agreement(raw) -> str:
+    """How far the timed runs follow the batched runs of the same seeds, per controller."""
+    T = raw["timed_states"].shape[2]
+    parts = []
+    for c, name in enumerate(raw["controllers"]):
+        dev = np.max(np.abs(raw["timed_states"][c] - raw["states"][c, :, :T]), axis=(0, 1, 3))
+        above = np.flatnonzero(~(dev < AGREEMENT))
+        label = LABELS[str(name)]
+        if above.size:
+            parts.append(
+                f"{label} agree to {AGREEMENT:g} until step {above[0]}, then drift apart "
+                f"(max |Δx| {np.nanmax(dev):.2g}: a chaotic closed loop amplifies the different "
+                "rounding of batched and single runs)"
+            )
+        else:
+            parts.append(f"{label} agree to {np.max(dev):.1g} over all steps")
+    return "; ".join(parts)
+
+
 def report_markdown(raw, config: Config, t1, conv, claims, figures, gifs) -> str:
     """report.md: settings, the two tables, figures, animations, verdicts, differences."""
     C, S, R, N1 = raw["states"].shape[:4]
-    deviation = float(
-        np.max(np.abs(raw["timed_states"] - raw["states"][:, :, : raw["timed_states"].shape[2]]))
-    )
+    agreement = _agreement(raw)
     lines = [
         f"# Reproduction of Liu & Zhang, section III ({config.preset} preset)",
         "",
@@ -733,7 +769,13 @@ def report_markdown(raw, config: Config, t1, conv, claims, figures, gifs) -> str
         f"{'paper typo' if config.model.gravity_typo else 'correct'}; seeds "
         f"{int(raw['seeds'][0])}–{int(raw['seeds'][-1])}.",
         f"- Wall time of the experiment: {float(raw['wall_time_s']):.1f} s (compilation included).",
-        f"- The timed runs reproduce the batched trajectories to {deviation:.2g} (max |Δx|).",
+        f"- Timed vs batched runs (same seeds): {agreement}.",
+        "- Batched trajectory calls (compile + all runs): "
+        + ", ".join(
+            f"{LABELS[str(n)]} {t:.1f} s"
+            for n, t in zip(raw["controllers"], raw["batched_time"], strict=True)
+        )
+        + ".",
         "- Raw arrays: [raw.npz](raw.npz); resolved config: [config.json](config.json); "
         "`swingup plot DIR` rebuilds every table and figure from them.",
         "",
