@@ -24,7 +24,9 @@ below it to the end, and the final cart position is within ``cart_tolerance`` (0
 With an impulse, the episode must be up (error < 0.2) at the impulse step and then reach
 and hold the goal again after it ("recovered").  Failure causes: ``nonfinite`` (the plant
 state became NaN/inf), ``down_at_impulse``, ``never_reached``, ``not_held``, ``cart_off``.
-Success rates come with Wilson 95 % score intervals.
+Success rates come with Wilson 95 % score intervals.  The summary also counts the weaker
+"ended at goal" (final error < 0.2 and cart within tolerance, whatever happened before),
+which separates an overshoot after the first pass through the goal from a real failure.
 
 Under ``vmap`` each DDP step's iteration loop runs until the slowest episode of the chunk
 has stopped (the iteration cap bounds it); smaller chunks lose less to this, larger
@@ -422,6 +424,7 @@ def summarize(spec: SweepSpec, rows: list[dict[str, str]]) -> dict[str, Any]:
         steps = [int(r["steps_to_goal"]) for r in mine if r["steps_to_goal"] not in ("", "None")]
         effort = [float(r["control_effort"]) for r in mine]
         up = [r for r in mine if r["up_at_impulse"] == "True"]
+        ended = sum(_ended_at_goal(r, spec.cart_tolerance) for r in mine)
         entry = {
             "cell": c,
             **cell,
@@ -429,6 +432,8 @@ def summarize(spec: SweepSpec, rows: list[dict[str, str]]) -> dict[str, Any]:
             "successes": wins,
             "success_rate": wins / n if n else None,
             "ci95": [lo, hi],
+            "ended_at_goal": ended,
+            "ended_at_goal_ci95": list(wilson_interval(ended, n)),
             "steps_to_goal": _quantiles(steps),
             "control_effort": _quantiles(effort),
             "causes": {k: sum(r["cause"] == k for r in mine) for k in CAUSES},
@@ -462,6 +467,13 @@ def summarize(spec: SweepSpec, rows: list[dict[str, str]]) -> dict[str, Any]:
     }
 
 
+def _ended_at_goal(row: dict[str, str], cart_tolerance: float) -> bool:
+    """The weaker outcome: the final state is at the goal (error < 0.2, cart within
+    tolerance), whether or not the error left the goal region after first reaching it."""
+    error, cart = float(row["final_goal_error"]), float(row["final_cart_position"])
+    return error < GOAL_THRESHOLD and abs(cart) < cart_tolerance
+
+
 def _quantiles(values: list[float]) -> dict[str, float] | None:
     if not values:
         return None
@@ -472,7 +484,8 @@ def _quantiles(values: list[float]) -> dict[str, float] | None:
 def summary_markdown(summary: dict[str, Any]) -> str:
     """The summary as a Markdown table, one line per cell."""
     factors = list(summary["factors"])
-    head = [*factors, "n", "success", "95% CI", "steps to goal (median)", "failures by cause"]
+    head = [*factors, "n", "success", "95% CI", "ended at goal", "steps to goal (median)"]
+    head += ["failures by cause"]
     head += ["solver failures (LS/BP/diverged steps)", "NaN u", "max |u|"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for e in summary["cells"]:
@@ -487,6 +500,7 @@ def summary_markdown(summary: dict[str, Any]) -> str:
             str(e["n"]),
             rate,
             f"{100 * e['ci95'][0]:.1f}-{100 * e['ci95'][1]:.1f} %",
+            f"{e['ended_at_goal']}/{e['n']}",
             "-" if steps is None else f"{steps['median']:g}",
             causes or "-",
             f"{e['line_search_failed_steps']}/{e['backward_pass_failed_steps']}"
