@@ -307,3 +307,26 @@ def test_long_run_in_chunks_matches_simulate_and_compiles_once():
     assert long.max_abs_u == pytest.approx(float(jnp.max(jnp.abs(ref.controls))))
     assert long.nonfinite_controls == long.nonfinite_states == long.fallback_steps == 0
     assert int(long.status_counts[Status.CONVERGED]) == 60
+
+
+@pytest.mark.slow
+def test_20000_step_closed_loop_compiles_once_stays_finite_and_does_not_grow():
+    """The default preset (iLQR) swings up and holds for 20 000 steps (1000 s) under
+    measurement noise 0.01 and 1 N force noise; benchmarks/ROBUSTNESS.md has 100 000."""
+    from swingup.experiments import build_controller
+    from swingup.sim import simulate_long
+
+    config = apply_overrides(
+        get_preset("default"),
+        {"controller": "ilqr", "plant.measurement_noise": [0.01] * 6, "plant.force_noise": 1.0},
+    )
+    x0 = jnp.array([0.0, 0.0, jnp.pi, 0.0, jnp.pi, 0.0])
+    run = simulate_long(
+        build_controller(config), build_plant(config), x0, 20_000, jax.random.key(0), chunk=1000
+    )
+    assert run.traces == 1 and run.steps == 20_000
+    assert run.nonfinite_controls == run.nonfinite_states == 0
+    assert run.max_abs_u <= 30.0
+    assert run.rss_mb[-1] - run.rss_mb[1] < 20.0  # MB, after the first chunk's warm-up
+    final = np.asarray(run.final_state)
+    assert np.all(np.cos(final[[2, 4]]) > 0.98) and abs(final[0]) < 0.2  # still up
