@@ -166,3 +166,26 @@ def test_engine_settings_that_cannot_apply_are_refused(monkeypatch):
     monkeypatch.setitem(__import__("sys").modules, "mujoco", None)
     with pytest.raises(ConfigError, match=r"pip install 'swingup\[mujoco\]'"):
         build_plant(apply_overrides(config, {"plant.engine": "mujoco"}))
+
+
+def test_gymnasium_preset_model_is_the_one_identified_from_the_file():
+    pytest.importorskip("gymnasium")
+    from swingup.experiments import build_model, build_plant, get_preset
+
+    config = get_preset("gymnasium")
+    identified = MuJoCoPlant.gymnasium().identified_system()
+    for name in ("m0", "m1", "m2", "L1", "L2", "g"):
+        assert getattr(build_model(config), name) == pytest.approx(getattr(identified, name))
+    assert build_plant(config).dynamics.name == "mujoco-gym"
+
+
+@pytest.mark.slow
+def test_ilqr_with_the_identified_model_swings_up_gymnasiums_double_pendulum():
+    """The figure quoted in the README: goal from hanging by step ~70, held, cart near 0."""
+    pytest.importorskip("gymnasium")
+    from swingup.experiments import get_preset
+    from swingup.runner import run
+
+    m = run(get_preset("gymnasium")).metrics
+    assert m["stayed_at_goal"] and m["steps_to_goal"] < 100, m
+    assert abs(m["final_cart_position"]) < 0.1 and m["max_abs_u"] <= 500.0

@@ -151,6 +151,18 @@ def test_to_pandas_one_row_per_state(result):
     assert {"u", "goal_error", "solve_time", "iterations", "status"} <= set(frame.columns)
 
 
+def test_to_pandas_holds_the_same_numbers_as_trajectory_npz(result, tmp_path):
+    pytest.importorskip("pandas")
+    frame = result.to_pandas()
+    with np.load(result.save(tmp_path / "run") / "trajectory.npz") as z:
+        np.testing.assert_array_equal(frame[list(STATE_NAMES)].to_numpy(), z["states"])
+        np.testing.assert_array_equal(frame["t"], z["t"])
+        np.testing.assert_array_equal(frame["u"].to_numpy()[:-1], z["controls"][:, 0])
+        np.testing.assert_array_equal(frame["goal_error"], z["goal_error"])
+        assert list(frame["fallback"][:-1]) == list(z["fallback"])
+    assert frame["u"].isna().iloc[-1] and frame["status"].isna().iloc[-1]
+
+
 def test_to_pandas_without_pandas_says_what_to_install(result, monkeypatch):
     monkeypatch.setitem(sys.modules, "pandas", None)
     with pytest.raises(ImportError, match="pip install pandas"):

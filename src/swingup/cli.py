@@ -58,6 +58,7 @@ PRESET_SUMMARIES = {
     "default": "our recommendation: 2 s horizon, 30 N limit, cos-angle cost, accurate plant",
     "paper": "the paper authors' pendulum and settings exactly (semi-implicit Euler, H = 10)",
     "bogdanov": "the heavier Bogdanov (2004) pendulum, RK4, otherwise as 'paper'",
+    "gymnasium": "Gymnasium's MuJoCo double pendulum as the plant, our model identified to it",
 }
 
 

@@ -58,14 +58,14 @@ class RunResult:
 
     def to_pandas(self):
         """One row per state (N+1 rows): t, the six states, and the step's u, goal_error,
-        solve_time, iterations and status (the last row, the final state, has no step:
-        NaN / missing there).  Needs pandas, which swingup does not depend on."""
+        solve_time, iterations, status and fallback (the last row, the final state, has no step:
+        NaN / missing there).  Needs pandas (the ``swingup[pandas]`` extra)."""
         try:
             import pandas as pd
         except ImportError:
             raise ImportError(
-                "RunResult.to_pandas needs pandas, which swingup does not install; "
-                "run `pip install pandas`"
+                "RunResult.to_pandas needs pandas; run `pip install 'swingup[pandas]'` "
+                "(or pip install pandas)"
             ) from None
         tr = self.trajectory
 
@@ -83,6 +83,7 @@ class RunResult:
         data["iterations"] = pd.array([*map(int, np.asarray(tr.info.iterations)), None], "Int64")
         names = [Status(int(s)).name for s in np.asarray(tr.info.status)]
         data["status"] = pd.Series([*names, None], dtype="object")
+        data["fallback"] = pd.array([*map(bool, np.asarray(tr.info.fallback)), None], "boolean")
         return pd.DataFrame(data)
 
     def plot(self, title: str | None = None):

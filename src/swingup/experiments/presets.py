@@ -9,6 +9,8 @@
 - ``bogdanov``: the heavier parameter set of Bogdanov (2004), m0 = 1.5, m1 = 0.5,
   m2 = 0.75 kg, L1 = 0.5, L2 = 0.75 m, RK4 at dt = 0.05 s; otherwise as ``paper``.
 - ``default``: our recommendation for the paper's pendulum, see ``default()``.
+- ``gymnasium``: Gymnasium's MuJoCo ``inverted_double_pendulum.xml`` as the plant, our
+  model identified to it, see ``gymnasium()``.
 """
 
 from __future__ import annotations
@@ -101,10 +103,44 @@ def default() -> Config:
     )
 
 
+def _capsule_mass(radius: float, half_length: float, density: float = 1000.0) -> float:
+    """Mass [kg] of a capsule geom, as MuJoCo computes it (cylinder + two hemispheres)."""
+    return density * (math.pi * radius**2 * 2 * half_length + 4 / 3 * math.pi * radius**3)
+
+
+def gymnasium() -> Config:
+    """The ``default`` recipe against Gymnasium's ``inverted_double_pendulum.xml`` in MuJoCo
+    (``plant.engine = "mujoco-gym"``, needs ``swingup[mujoco]`` and ``gymnasium``).
+
+    The controller's model is identified from that file (``MuJoCoPlant.identified_system``):
+    cart capsule r = 0.1, half-length 0.1 -> m0 = 10.47 kg; poles r = 0.045, half-length
+    0.3 -> m1 = m2 = 4.20 kg; rods 0.6 m (hinge to hinge, centre of mass at 0.3 m); density
+    1000.  Left unmodelled: joint damping 0.05, the capsules' inertia (23 % above m L^2/12)
+    and the rail, a joint limit at +-1 m.  The actuator (gear 500, ctrl in [-1, 1]) gives
+    |u| <= 500 N; a cart wall cost beyond 0.7 m keeps the cart off the rail's ends.  iLQR
+    is the controller: from hanging it swings up by step 70 and holds, with the cart back
+    near 0 (DDP holds too, but later and with the cart 0.6 m out; MPPI with the
+    ``default`` sampling, sized for a 1.2 kg pendulum, does not swing this 19 kg one up).
+    """
+    config = default()
+    config.preset = "gymnasium"
+    config.controller = "ilqr"
+    config.u_max = 500.0
+    pole = _capsule_mass(0.045, 0.3)
+    config.model = ModelConfig(
+        m0=_capsule_mass(0.1, 0.1), m1=pole, m2=pole, L1=0.6, L2=0.6, integrator="rk4", substeps=2
+    )
+    config.plant = PlantConfig(engine="mujoco-gym")
+    config.cost.cart_wall = 1e5
+    config.cost.cart_limit = 0.7
+    return config
+
+
 PRESETS: dict[str, Callable[[], Config]] = {
     "default": default,
     "paper": paper,
     "bogdanov": bogdanov,
+    "gymnasium": gymnasium,
 }
 
 
