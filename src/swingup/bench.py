@@ -1,15 +1,39 @@
-"""Speed benchmark of the closed-loop controller step (``swingup bench``).
+"""Speed benchmark of the solvers and the closed-loop controller step (``swingup bench``).
 
-For each controller the episode is run through ``simulate_timed``: the controller step is
-compiled once (timed apart as ``compile_s``), then called from Python once per control
-step with ``block_until_ready``; the per-step wall times give the median and spread.
-The paper authors' code takes about a second per step on this kind of CPU (PAPER.md).
+What is measured, per case (a controller at given settings):
+
+- ``compile_s``: lowering + XLA compilation of the controller step (``simulate_timed``);
+- ``first_step_ms``: step 0, the cold solve from the random initial plan;
+- ``warm_median_ms`` and ``warm_p10_ms`` / ``warm_p90_ms``: steps 1.. of a closed-loop
+  episode from the preset's initial state, each call timed after ``block_until_ready``;
+- DDP/iLQR: ``iterations_median`` per step and ``per_iteration_ms`` (step time / iterations);
+- MPPI: ``sample_steps_per_s`` = K H iterations / warm median (model steps simulated per s);
+- ``breakdown_ms``: the pieces of one solver iteration, each jitted and timed on its own at
+  a warm point of the episode (median of many calls; each includes one dispatch, about
+  ``noop_call_ms``): DDP -- derivatives (dynamics Jacobians and cost expansions, plus the
+  tensor F_zz for second order), backward pass, one forward rollout (one line-search
+  trial); MPPI -- sampling the noise, the K rollouts with their costs, the whole update.
+
+``batched`` runs closed-loop episodes for many initial states at once under ``vmap``
+(``simulate``) and reports episodes per second after compilation.  ``cache`` starts
+``swingup run`` twice in fresh processes with an empty persistent compilation cache and
+reports both wall times.  ``load`` records the machine's load average and the cost of a
+no-op jitted call, so runs on a busy machine can be judged; compare figures within one
+run.  ``compare`` (``--compare``, needs ``pip install '.[bench]'``) times crocoddyl and
+pytorch_mppi on the same problems in the same process (``swingup.bench_compare``).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -17,53 +41,221 @@ import numpy as np
 
 from swingup.config import apply_overrides
 from swingup.experiments import build_controller, build_plant, get_preset
-from swingup.sim import simulate_timed
+from swingup.sim import simulate, simulate_timed
+from swingup.solvers import ddp, mppi
 
 CASES = {
-    # name: (preset, overrides)
-    "ilqr-paper-H10": ("paper", {"controller": "ilqr"}),
-    "ddp-paper-H10": ("paper", {"controller": "ddp"}),
-    "mppi-paper-K100-H10": ("paper", {"controller": "mppi"}),
-    "ilqr-default-H40": ("default", {"controller": "ilqr"}),
-    "ddp-default-H40": ("default", {"controller": "ddp"}),
-    "mppi-default": ("default", {"controller": "mppi"}),
+    # name: (preset, overrides, MPPI dtype)
+    "ilqr-paper-H10": ("paper", {"controller": "ilqr"}, None),
+    "ddp-paper-H10": ("paper", {"controller": "ddp"}, None),
+    "mppi-paper-K100-H10": ("paper", {"controller": "mppi"}, None),
+    "mppi-paper-K100-H10-f32": ("paper", {"controller": "mppi"}, "float32"),
+    "ilqr-H50": ("paper", {"controller": "ilqr", "horizon": 50}, None),
+    "ddp-H50": ("paper", {"controller": "ddp", "horizon": 50}, None),
+    "mppi-K1024-H50-f32": (
+        "paper",
+        {"controller": "mppi", "mppi.samples": 1024, "mppi.horizon": 50},
+        "float32",
+    ),
+    "mppi-K4096-H50-f32": (
+        "paper",
+        {"controller": "mppi", "mppi.samples": 4096, "mppi.horizon": 50},
+        "float32",
+    ),
 }
-QUICK = ("ilqr-paper-H10", "ddp-paper-H10", "mppi-paper-K100-H10")
+QUICK = ("ilqr-paper-H10", "ddp-paper-H10", "mppi-paper-K100-H10", "mppi-K1024-H50-f32")
+BATCHED = ("ilqr-paper-H10", "mppi-paper-K100-H10-f32")
 
 
-def bench_case(preset: str, overrides: dict, steps: int = 200) -> dict:
-    """Time one closed-loop episode from hanging; medians exclude step 0 (the cold solve)."""
-    config = apply_overrides(get_preset(preset), {**overrides, "steps": steps})
-    controller, plant = build_controller(config), build_plant(config)
+def _config(name: str, steps: int):
+    preset, overrides, _ = CASES[name]
+    return apply_overrides(get_preset(preset), {**overrides, "steps": steps})
+
+
+def case_controller(name: str, steps: int = 200):
+    """(config, controller, plant) of a case; MPPI cases get the case's dtype."""
+    config = _config(name, steps)
+    controller = build_controller(config)
+    dtype = CASES[name][2]
+    if dtype is not None:
+        settings = dataclasses.replace(controller.settings, dtype=dtype)
+        controller = dataclasses.replace(controller, settings=settings)
+    return config, controller, build_plant(config)
+
+
+def median_ms(fn, *args, calls: int = 200) -> float:
+    """Median wall time of ``fn(*args)`` after ``block_until_ready``, in ms (first call
+    excluded: it compiles)."""
+    jax.block_until_ready(fn(*args))
+    times = np.empty(calls)
+    for i in range(calls):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        times[i] = time.perf_counter() - t0
+    return 1e3 * float(np.median(times))
+
+
+def _ddp_breakdown(problem, settings, x0, plan, calls) -> dict:
+    """Each piece of one DDP/iLQR iteration at the warm plan ``plan`` (xs, us, K)."""
+    xs, us, K = plan
+    second = settings.second_order
+    reg = ddp.Regularization.init()
+    lin = jax.jit(lambda p, a, b: ddp.linearize(p, a, b, second))
+    d = lin(problem, xs, us)
+    back = jax.jit(lambda p, d: ddp.backward_pass(p, xs, us, d, reg, second))
+    bp = back(problem, d)
+    fwd = jax.jit(lambda p: ddp._forward(p, x0, xs, us, bp.k, bp.K, 1.0))
+    one = dataclasses.replace(settings, max_iterations=1)
+    solve1 = jax.jit(lambda p: ddp.solve(p, x0, us, one, None, xs, K))
+    return {
+        "derivatives": median_ms(lin, problem, xs, us, calls=calls),
+        "backward_pass": median_ms(back, problem, d, calls=calls),
+        "forward_rollout": median_ms(fwd, problem, calls=calls),
+        "solve_1_iteration": median_ms(solve1, problem, calls=calls),
+    }
+
+
+def _mppi_breakdown(problem, settings, x0, us, calls) -> dict:
+    """Sampling, rollouts + costs and the whole update of one MPPI iteration."""
+    s = settings
+    if s.dtype != "float64":
+        problem, s = mppi._cast_floats(problem, jnp.float32), mppi._cast_floats(s, jnp.float32)
+        x0, us = jnp.asarray(x0, jnp.float32), jnp.asarray(us, jnp.float32)
+    H, m = us.shape
+    sigma = jnp.broadcast_to(jnp.asarray(s.sigma, x0.dtype), (m,))
+    key = jax.random.key(1)
+    noise = jax.jit(lambda k, sig: mppi.sample_noise(k, s, (s.samples, H, m), sig))
+    eps = noise(key, sigma)
+    roll = jax.jit(lambda p, e: mppi.rollout_costs(p, s, x0, p.clip(us[None] + e)))
+    upd = jax.jit(lambda p, e: mppi.update(p, x0, us, e, sigma, s))
+    return {
+        "sampling": median_ms(noise, key, sigma, calls=calls),
+        "rollouts_and_costs": median_ms(roll, problem, eps, calls=calls),
+        "update_total": median_ms(upd, problem, eps, calls=calls),
+    }
+
+
+def bench_case(name: str, steps: int = 200, calls: int = 200) -> dict:
+    """Time one closed-loop episode of case ``name``; warm figures exclude step 0."""
+    config, controller, plant = case_controller(name, steps)
+    x0 = jnp.asarray(config.x0)
     t0 = time.perf_counter()
-    run = simulate_timed(controller, plant, jnp.asarray(config.x0), steps, jax.random.key(0))
+    run = simulate_timed(controller, plant, x0, steps, jax.random.key(0))
     wall = time.perf_counter() - t0
     warm = np.asarray(run.solve_time[1:])
     iterations = np.asarray(run.info.iterations)
-    return {
-        "preset": preset,
+    warm_ms = 1e3 * float(np.median(warm))
+    out = {
+        "preset": config.preset,
         "controller": config.controller,
         "horizon": controller.problem.horizon,
         "compile_s": run.compile_time,
         "first_step_ms": 1e3 * float(run.solve_time[0]),
-        "warm_median_ms": 1e3 * float(np.median(warm)),
+        "warm_median_ms": warm_ms,
         "warm_p10_ms": 1e3 * float(np.percentile(warm, 10)),
         "warm_p90_ms": 1e3 * float(np.percentile(warm, 90)),
-        "iterations_median": float(np.median(iterations)),
+        "iterations_median": float(np.median(iterations[1:])),
         "per_iteration_ms": 1e3 * float(np.median(warm / np.maximum(iterations[1:], 1))),
         "episode_wall_s": wall,
     }
+    # A warm point: the state and plan halfway through the episode.
+    k = steps // 2
+    xk = jnp.asarray(run.states[k])
+    cstate = controller.init(xk, jax.random.key(0))
+    step = jax.jit(lambda c, x, s: c.step(x, s))
+    for _ in range(3):  # let the plan settle at xk
+        _, cstate, _ = step(controller, xk, cstate)
+    problem = controller.problem
+    if config.controller == "mppi":
+        s = controller.settings
+        out["samples"] = s.samples
+        out["dtype"] = s.dtype
+        out["sample_steps_per_s"] = s.samples * problem.horizon * s.iterations / (warm_ms / 1e3)
+        out["breakdown_ms"] = _mppi_breakdown(problem, s, xk, cstate.us, calls)
+    else:
+        plan = (cstate.xs, cstate.us, cstate.K)
+        out["breakdown_ms"] = _ddp_breakdown(problem, controller.settings, xk, plan, calls)
+    return out
 
 
-def run_bench(quick: bool = False, steps: int = 200) -> dict:
-    names = QUICK if quick else tuple(CASES)
-    results = {name: bench_case(*CASES[name], steps=steps) for name in names}
+def bench_batched(name: str, episodes: int, steps: int) -> dict:
+    """Closed-loop episodes per second with ``episodes`` initial states under ``vmap``."""
+    config, controller, plant = case_controller(name, steps)
+    rng = np.random.default_rng(0)
+    x0s = np.tile(np.asarray(config.x0), (episodes, 1))
+    x0s[:, 2] += rng.uniform(-0.3, 0.3, episodes)
+    x0s[:, 4] += rng.uniform(-0.3, 0.3, episodes)
+    keys = jax.random.split(jax.random.key(0), episodes)
+    run = jax.jit(jax.vmap(lambda x0, key: simulate(controller, plant, x0, steps, key).states[-1]))
+    t0 = time.perf_counter()
+    jax.block_until_ready(run(jnp.asarray(x0s), keys))
+    first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    jax.block_until_ready(run(jnp.asarray(x0s), keys))
+    wall = time.perf_counter() - t0
     return {
+        "episodes": episodes,
+        "steps": steps,
+        "compile_and_first_run_s": first,
+        "wall_s": wall,
+        "episodes_per_s": episodes / wall,
+        "controller_steps_per_s": episodes * steps / wall,
+    }
+
+
+def cache_startup(steps: int = 5) -> dict:
+    """Wall time of two fresh ``swingup run`` processes sharing an empty persistent
+    compilation cache: the second one should load the compiled step from disk."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "SWINGUP_CACHE_DIR": str(Path(tmp) / "cache")}
+        for label in ("first_process", "second_process"):
+            run_dir = Path(tmp) / label
+            cmd = [sys.executable, "-m", "swingup", "run", "--preset", "paper"]
+            cmd += ["--controller", "ilqr", "--steps", str(steps), "--out", str(run_dir)]
+            t0 = time.perf_counter()
+            subprocess.run(cmd, env=env, check=True, capture_output=True)
+            wall = time.perf_counter() - t0
+            metrics = json.loads((run_dir / "metrics.json").read_text())
+            out[label] = {"wall_s": wall, "compile_time_s": metrics["compile_time_s"]}
+    return out
+
+
+def machine_load() -> dict:
+    noop = jax.jit(lambda x: x + 1)
+    return {
+        "loadavg_1min": os.getloadavg()[0],
+        "noop_call_ms": median_ms(noop, jnp.zeros(6), calls=2000),
+    }
+
+
+def run_bench(
+    quick: bool = False,
+    steps: int = 200,
+    compare: bool = False,
+    cases: tuple[str, ...] | None = None,
+) -> dict:
+    """All figures as one dict (``swingup bench --json`` writes it)."""
+    names = cases or (QUICK if quick else tuple(CASES))
+    calls = 50 if quick else 200
+    report = {
         "machine": {
             "platform": platform.platform(),
             "processor": platform.processor(),
+            "cpus": os.cpu_count(),
             "jax": jax.__version__,
             "backend": jax.default_backend(),
         },
-        "results": results,
+        "load_start": machine_load(),
+        "results": {name: bench_case(name, steps=steps, calls=calls) for name in names},
     }
+    episodes, batch_steps = (8, 40) if quick else (64, 100)
+    report["batched"] = {name: bench_batched(name, episodes, batch_steps) for name in BATCHED}
+    if not quick:
+        report["cache"] = cache_startup()
+    if compare:
+        from swingup.bench_compare import run_comparisons
+
+        report["compare"] = run_comparisons(quick=quick)
+    report["load_end"] = machine_load()
+    return report

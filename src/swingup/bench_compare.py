@@ -1,0 +1,411 @@
+"""swingup beside crocoddyl (C++ DDP/FDDP) and pytorch_mppi on the same problems, timed in
+the same process (``swingup bench --compare``; needs ``pip install '.[bench]'``).
+
+The pinocchio model
+-------------------
+A prismatic joint along x (the cart, mass m0) carries a revolute joint about y (rod 1),
+which carries a second revolute joint about y at distance L1 (rod 2); each rod is a
+uniform rod of mass m_i and length L_i, centre of mass at L_i/2 along the rod, inertia
+m_i L_i^2 / 12 about its centre.  The rotation R_y(theta) takes the rod's axis z to
+(sin theta, 0, cos theta), so pinocchio's angle is swingup's (from the upward vertical),
+except that pinocchio's second angle is *relative*: q = (p, th1, th2 - th1).
+``check_dynamics`` compares swingup's accelerations with pinocchio's ABA.
+
+The shared problem
+------------------
+To give both solvers literally the same optimal control problem, the cost is a weighted
+square of the pinocchio coordinates (no angle wrapping), a user-style JAX cost here
+(``RelativeStateCost``) and crocoddyl's own residuals there:
+
+    l(x, u) = sum_i w_i z_i^2 + R u^2,   l_N(x) = s sum_i w_i z_i^2,
+    z = (p, th1, th2 - th1, p_dot, th1_dot, th2_dot - th1_dot),
+
+with the paper's weights moved onto z, semi-implicit Euler at dt = 0.05 s on both sides
+(crocoddyl's ``IntegratedActionModelEuler`` is the symplectic Euler too) and MPC from
+the same initial state on the same plant.  Crocoddyl's actuation is full (force and two
+joint torques) with a control weight of 1e9 on each torque, so they stay at rounding
+size (boxing them to [0, 0] instead makes its box solvers take ~20 iterations per warm
+step); its own C++ ``SolverDDP`` and ``SolverFDDP`` solve it.  crocoddyl's activation is
+1/2 r^T W r, hence W = 2 w, and it multiplies a running cost by dt.  ``compare_crocoddyl``
+checks that both reach the same cost at every step.
+
+pytorch_mppi gets the paper's MPPI problem (tracking cost with wrapped angles) written in
+batched torch; its running cost is evaluated at the state *after* each step, so its
+terminal cost is (s - 1) times the state cost and the total differs from ours by the
+constant cost of x0 only (the same weights).
+"""
+
+from __future__ import annotations
+
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from swingup.problem import Problem
+from swingup.systems import CartDoublePendulum, Discretization
+
+PAPER_Q = (50.0, 200.0, 1000.0, 130.0, 1000.0, 130.0)  # on (p, p_dot, th1, th1_dot, th2, th2_dot)
+PAPER_R = 0.3
+TERMINAL_SCALE = 10.0
+DT = 0.05  # H = 10: the paper's 0.5 s horizon
+
+
+def dt_for(horizon: int) -> float:
+    """Step length: H = 10 at the paper's 50 ms; longer horizons keep the 0.5 s horizon
+    with finer steps (semi-implicit Euler at 50 ms blows up over a 2.5 s fall)."""
+    return DT * 10 / horizon if horizon > 10 else DT
+
+
+X0 = (0.0, 0.0, 0.3, 0.0, 0.3, 0.0)
+FORCE_LIMIT = None  # the paper has no force limit
+TORQUE_PENALTY = 1e9  # crocoddyl: weight on the two joint torques (exactly zero in swingup)
+
+
+def to_relative(x):
+    """swingup state (p, pd, th1, th1d, th2, th2d) -> pinocchio (q, v) with q2 relative."""
+    p, pd, th1, th1d, th2, th2d = (x[..., i] for i in range(6))
+    return np.stack([p, th1, th2 - th1, pd, th1d, th2d - th1d], axis=-1)
+
+
+def from_relative(z):
+    """Inverse of ``to_relative``."""
+    p, q1, q2, v, w1, w2 = (z[..., i] for i in range(6))
+    return np.stack([p, v, q1, w1, q1 + q2, w1 + w2], axis=-1)
+
+
+def relative_weights() -> np.ndarray:
+    """The paper's Q moved onto the pinocchio ordering (p, th1, q2, p_dot, th1_dot, w2)."""
+    q = PAPER_Q
+    return np.array([q[0], q[2], q[4], q[1], q[3], q[5]])
+
+
+def pinocchio_model(model: CartDoublePendulum | None = None):
+    """The cart and two uniform rods as a pinocchio ``Model`` (see the module docstring)."""
+    import pinocchio as pin
+
+    model = CartDoublePendulum() if model is None else model
+    m0, m1, m2, L1, L2, g = (float(getattr(model, k)) for k in ("m0", "m1", "m2", "L1", "L2", "g"))
+    pm = pin.Model()
+    pm.gravity.linear = np.array([0.0, 0.0, -g])
+
+    def rod(m, L):
+        return pin.Inertia(m, np.array([0.0, 0.0, L / 2]), np.diag([m * L**2 / 12] * 2 + [0.0]))
+
+    cart = pm.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "cart")
+    pm.appendBodyToJoint(cart, pin.Inertia(m0, np.zeros(3), np.zeros((3, 3))), pin.SE3.Identity())
+    j1 = pm.addJoint(cart, pin.JointModelRY(), pin.SE3.Identity(), "rod1")
+    pm.appendBodyToJoint(j1, rod(m1, L1), pin.SE3.Identity())
+    j2 = pm.addJoint(j1, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.0, 0.0, L1])), "rod2")
+    pm.appendBodyToJoint(j2, rod(m2, L2), pin.SE3.Identity())
+    return pm
+
+
+def check_dynamics(states: np.ndarray, forces: np.ndarray, model=None):
+    """Max |swingup - pinocchio ABA| over the accelerations (p_dd, th1_dd, th2_dd) of
+    ``states`` (N, 6) under ``forces`` (N,), and the max |acceleration| for scale."""
+    import pinocchio as pin
+
+    model = CartDoublePendulum() if model is None else model
+    pm = pinocchio_model(model)
+    data = pm.createData()
+    ode = jax.jit(jax.vmap(model.ode))
+    ours = np.asarray(ode(jnp.asarray(states), jnp.asarray(forces)[:, None]))[:, 1::2]
+    z = to_relative(states)
+    theirs = []
+    for zi, f in zip(z, forces, strict=True):
+        a = pin.aba(pm, data, zi[:3], zi[3:], np.array([f, 0.0, 0.0]))
+        theirs.append([a[0], a[1], a[1] + a[2]])  # back to the absolute second angle
+    theirs = np.array(theirs)
+    return float(np.max(np.abs(ours - theirs))), float(np.max(np.abs(theirs)))
+
+
+# ---- the shared DDP problem -------------------------------------------------------------------
+
+
+class RelativeStateCost:
+    """``sum_i w_i z_i^2 + R u^2`` with z the pinocchio coordinates (module docstring)."""
+
+    def __init__(self, w, R, terminal_scale):
+        self.w, self.R, self.terminal_scale = w, R, terminal_scale
+
+    def _state(self, x):
+        z = jnp.stack([x[0], x[2], x[4] - x[2], x[1], x[3], x[5] - x[3]])
+        return jnp.sum(self.w * z**2)
+
+    def stage(self, x, u):
+        return self._state(x) + self.R * jnp.sum(u**2)
+
+    def terminal(self, x):
+        return self.terminal_scale * self._state(x)
+
+
+jax.tree_util.register_dataclass(
+    RelativeStateCost, data_fields=["w", "R", "terminal_scale"], meta_fields=[]
+)
+
+
+def shared_problem(horizon: int) -> Problem:
+    dynamics = Discretization(CartDoublePendulum(), dt_for(horizon), "semi_implicit_euler")
+    cost = RelativeStateCost(jnp.asarray(relative_weights()), PAPER_R, TERMINAL_SCALE)
+    return Problem(dynamics, cost, horizon, FORCE_LIMIT)
+
+
+def crocoddyl_problem(horizon: int, x0_relative: np.ndarray):
+    """crocoddyl ShootingProblem of ``shared_problem(horizon)`` (one thread)."""
+    import crocoddyl
+
+    state = crocoddyl.StateMultibody(pinocchio_model())
+    actuation = crocoddyl.ActuationModelFull(state)
+    W = 2.0 * relative_weights()  # crocoddyl's activation is 1/2 r^T W r
+    dt = dt_for(horizon)
+
+    def costs(scale, with_control):
+        # the integrated model multiplies a running cost by dt (not the terminal one)
+        scale = scale / dt if with_control else scale
+        cost = crocoddyl.CostModelSum(state, actuation.nu)
+        act = crocoddyl.ActivationModelWeightedQuad(scale * W)
+        res = crocoddyl.ResidualModelState(state, np.zeros(6), actuation.nu)
+        cost.addCost("state", crocoddyl.CostModelResidual(state, act, res), 1.0)
+        if with_control:
+            w_u = np.array([2 * PAPER_R, 2 * TORQUE_PENALTY, 2 * TORQUE_PENALTY]) / dt
+            act_u = crocoddyl.ActivationModelWeightedQuad(w_u)
+            res_u = crocoddyl.ResidualModelControl(state, actuation.nu)
+            cost.addCost("control", crocoddyl.CostModelResidual(state, act_u, res_u), 1.0)
+        return cost
+
+    def model(cost, dt):
+        dam = crocoddyl.DifferentialActionModelFreeFwdDynamics(state, actuation, cost)
+        return crocoddyl.IntegratedActionModelEuler(dam, dt)
+
+    running = model(costs(1.0, True), dt)
+    terminal = model(costs(TERMINAL_SCALE, False), 0.0)
+    problem = crocoddyl.ShootingProblem(x0_relative, [running] * horizon, terminal)
+    problem.nthreads = 1
+    return problem
+
+
+def _plant(horizon: int = 10):
+    return Discretization(CartDoublePendulum(), dt_for(horizon), "semi_implicit_euler")
+
+
+CROCODDYL_TH_STOP = 1e-5
+
+
+def crocoddyl_mpc(
+    states: np.ndarray, horizon: int, solver_name: str = "SolverFDDP", th_stop=CROCODDYL_TH_STOP
+) -> dict:
+    """crocoddyl solving the shared problem from each of ``states`` (N, 6) in turn -- the
+    states of swingup's own closed loop, so both solve the same sequence of problems --
+    warm-started by shifting its previous solution; per-solve times, iterations, costs.
+
+    ``th_stop`` 1e-5: from a cold start at H = 10 crocoddyl then ends within 1e-7 of the
+    optimum (cost 5600.38), tighter than swingup's stop (predicted decrease below 1e-6 of
+    the cost); its default 1e-9 only adds iterations at rounding level."""
+    import crocoddyl
+
+    problem = crocoddyl_problem(horizon, to_relative(states[0]))
+    solver = getattr(crocoddyl, solver_name)(problem)
+    solver.th_stop = th_stop
+    rng = np.random.default_rng(0)
+    us = [np.array([u, 0.0, 0.0]) for u in rng.uniform(-1.0, 1.0, horizon)]
+    xs = list(problem.rollout(us))
+    times, iterations, costs = [], [], []
+    for x in states:
+        problem.x0 = to_relative(x)
+        xs[0] = problem.x0
+        t0 = time.perf_counter()
+        solver.solve(xs, us, 50, False)
+        times.append(time.perf_counter() - t0)
+        iterations.append(solver.iter)
+        costs.append(solver.cost)
+        sx, su = [np.array(a) for a in solver.xs], [np.array(a) for a in solver.us]
+        xs, us = sx[1:] + sx[-1:], su[1:] + su[-1:]
+    return {"times": np.array(times), "iterations": np.array(iterations), "cost": costs}
+
+
+def swingup_mpc(horizon: int, steps: int, second_order: bool) -> dict:
+    from swingup.control import DDPController
+    from swingup.sim import simulate_timed
+    from swingup.solvers.ddp import DDPSettings
+
+    controller = DDPController(shared_problem(horizon), DDPSettings(50, second_order))
+    plant = _plant(horizon)
+    run = simulate_timed(controller, plant, jnp.asarray(X0), steps, jax.random.key(0))
+    return {
+        "times": np.asarray(run.solve_time),
+        "iterations": np.asarray(run.info.iterations),
+        "cost": np.asarray(run.info.cost),
+        "compile_s": run.compile_time,
+        "states": np.asarray(run.states[:-1]),
+    }
+
+
+def _summary(run: dict) -> dict:
+    warm = run["times"][1:]
+    it = run["iterations"][1:]
+    return {
+        "warm_median_ms": 1e3 * float(np.median(warm)),
+        "warm_p10_ms": 1e3 * float(np.percentile(warm, 10)),
+        "warm_p90_ms": 1e3 * float(np.percentile(warm, 90)),
+        "iterations_median": float(np.median(it)),
+        "per_iteration_ms": 1e3 * float(np.median(warm / np.maximum(it, 1))),
+        "final_step_cost": float(run["cost"][-1]),
+    }
+
+
+def compare_crocoddyl(horizons=(10, 50), steps: int = 100) -> dict:
+    """swingup iLQR / DDP vs crocoddyl BoxFDDP / BoxDDP, warm MPC step, same process, on
+    the states of swingup's iLQR closed loop (its DDP runs its own loop from the same x0)."""
+    out = {}
+    for H in horizons:
+        ilqr = swingup_mpc(H, steps, False)
+        fddp = crocoddyl_mpc(ilqr["states"], H, "SolverFDDP")
+        row = {
+            "swingup_ilqr": _summary(ilqr),
+            "swingup_ddp": _summary(swingup_mpc(H, steps, True)),
+            "crocoddyl_fddp": _summary(fddp),
+            "crocoddyl_ddp": _summary(crocoddyl_mpc(ilqr["states"], H, "SolverDDP")),
+            # same states, same problem: the optimal costs must agree
+            "max_rel_cost_gap_ilqr_vs_fddp_warm": float(
+                np.max(np.abs(ilqr["cost"] - fddp["cost"])[1:] / np.abs(fddp["cost"][1:]))
+            ),
+        }
+        best_croc = min(
+            row["crocoddyl_fddp"]["warm_median_ms"], row["crocoddyl_ddp"]["warm_median_ms"]
+        )
+        row["ratio_crocoddyl_best_over_swingup_ilqr"] = (
+            best_croc / row["swingup_ilqr"]["warm_median_ms"]
+        )
+        row["ratio_crocoddyl_best_over_swingup_ddp"] = (
+            best_croc / row["swingup_ddp"]["warm_median_ms"]
+        )
+        out[f"H{H}"] = row
+    return out
+
+
+# ---- pytorch_mppi ------------------------------------------------------------------------------
+
+
+def _torch_pendulum(torch, dtype):
+    """Batched torch versions of the model's semi-implicit Euler step and the paper cost."""
+    model = CartDoublePendulum()
+    d1, d2, d3, d4, d5, d6, f1, f2 = (float(c) for c in model._coefficients())
+    Q = torch.tensor(PAPER_Q, dtype=dtype)
+
+    def step(x, u):
+        p, pd, th1, th1d, th2, th2d = x.unbind(-1)
+        f = u[:, 0]
+        s1, c1, s2, c2 = torch.sin(th1), torch.cos(th1), torch.sin(th2), torch.cos(th2)
+        s12, c12 = s1 * c2 - c1 * s2, c1 * c2 + s1 * s2
+        w1, w2 = th1d**2, th2d**2
+        r0 = f + d2 * s1 * w1 + d3 * s2 * w2
+        r1 = f1 * s1 - d5 * s12 * w2
+        r2 = f2 * s2 + d5 * s12 * w1
+        a, b, c, d, e, ff = d1, d2 * c1, d3 * c2, d4, d5 * c12, d6
+        A00, A01, A02 = d * ff - e * e, c * e - b * ff, b * e - c * d
+        A11, A12, A22 = a * ff - c * c, b * c - a * e, a * d - b * b
+        det = a * A00 + b * A01 + c * A02
+        acc = [
+            (A00 * r0 + A01 * r1 + A02 * r2) / det,
+            (A01 * r0 + A11 * r1 + A12 * r2) / det,
+            (A02 * r0 + A12 * r1 + A22 * r2) / det,
+        ]
+        v = [pd + DT * acc[0], th1d + DT * acc[1], th2d + DT * acc[2]]
+        return torch.stack([p + DT * v[0], v[0], th1 + DT * v[1], v[1], th2 + DT * v[2], v[2]], -1)
+
+    def state_cost(x):
+        e = x.clone()
+        e[..., 2::2] = torch.remainder(e[..., 2::2] + np.pi, 2 * np.pi) - np.pi
+        return (Q * e**2).sum(-1)
+
+    def running(x, u):
+        return state_cost(x) + PAPER_R * (u**2).sum(-1)
+
+    def terminal(states, actions):
+        return (TERMINAL_SCALE - 1.0) * state_cost(states[..., -1, :])
+
+    return step, running, terminal
+
+
+def pytorch_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str, threads: int) -> dict:
+    """pytorch_mppi's ``command`` in a receding-horizon loop on our plant."""
+    import torch
+    from pytorch_mppi import MPPI
+
+    torch.set_num_threads(threads)
+    tdtype = getattr(torch, dtype)
+    step, running, terminal = _torch_pendulum(torch, tdtype)
+    ctrl = MPPI(
+        step,
+        running,
+        6,
+        torch.tensor([[80.0**2]], dtype=tdtype),
+        num_samples=samples,
+        horizon=horizon,
+        device="cpu",
+        terminal_state_cost=terminal,
+        lambda_=0.1,
+    )
+    plant_step = jax.jit(lambda x, u: _plant().step(x, u))
+    x = np.asarray(X0, dtype=float)
+    times = []
+    for _ in range(steps):
+        state = torch.tensor(x, dtype=tdtype)
+        t0 = time.perf_counter()
+        u = ctrl.command(state)
+        times.append(time.perf_counter() - t0)
+        x = np.asarray(plant_step(jnp.asarray(x), jnp.asarray(u.numpy(), dtype=float).reshape(1)))
+    return {"times": np.array(times)}
+
+
+def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str) -> dict:
+    from swingup.config import apply_overrides
+    from swingup.control import MPPIController
+    from swingup.experiments import build_problem, get_preset
+    from swingup.sim import simulate_timed
+    from swingup.solvers.mppi import MPPISettings
+
+    problem = build_problem(apply_overrides(get_preset("paper"), {}), horizon)
+    settings = MPPISettings(samples=samples, sigma=80.0, temperature=0.1, dtype=dtype)
+    controller = MPPIController(problem, settings)
+    run = simulate_timed(controller, _plant(), jnp.asarray(X0), steps, jax.random.key(0))
+    return {"times": np.asarray(run.solve_time), "compile_s": run.compile_time}
+
+
+def compare_pytorch_mppi(cases=((100, 10), (1024, 50), (4096, 50)), steps: int = 60) -> dict:
+    """swingup MPPI vs pytorch_mppi at equal K and H (float32 both), warm MPC step.
+
+    pytorch_mppi runs with 1 and with 2 torch threads (on a busy 2-core machine two
+    threads can be far slower); the ratio uses the faster of the two."""
+    out = {}
+    for K, H in cases:
+        ours = 1e3 * float(np.median(swingup_mppi_mpc(K, H, steps, "float32")["times"][1:]))
+        theirs = {
+            t: 1e3 * float(np.median(pytorch_mppi_mpc(K, H, steps, "float32", t)["times"][1:]))
+            for t in (1, 2)
+        }
+        out[f"K{K}-H{H}"] = {
+            "swingup_warm_median_ms": ours,
+            "pytorch_mppi_1_thread_warm_median_ms": theirs[1],
+            "pytorch_mppi_2_threads_warm_median_ms": theirs[2],
+            "ratio_pytorch_mppi_over_swingup": min(theirs.values()) / ours,
+        }
+    return out
+
+
+def run_comparisons(quick: bool = False) -> dict:
+    states = np.random.default_rng(0).uniform(-3, 3, (200, 6))
+    forces = np.random.default_rng(1).uniform(-50, 50, 200)
+    err, scale = check_dynamics(states, forces)
+    if quick:
+        croc = compare_crocoddyl(horizons=(10,), steps=30)
+        torch_ = compare_pytorch_mppi(cases=((100, 10),), steps=20)
+    else:
+        croc, torch_ = compare_crocoddyl(), compare_pytorch_mppi()
+    return {
+        "dynamics_vs_pinocchio_aba": {"max_abs_error": err, "max_abs_acceleration": scale},
+        "crocoddyl": croc,
+        "pytorch_mppi": torch_,
+    }
