@@ -1,10 +1,11 @@
 """The MuJoCo plant: the generated MJCF is swingup's mechanism, and MuJoCo's integrator
 agrees with swingup's to integrator accuracy.
 
-Cross-check figure: both sides run classical RK4 at 5 ms on the same equations, so over
-3 s (60 control steps of 50 ms, random forces of 5 N standard deviation) from four
-states (hanging, near upright, two fast tumbling states) the states agree to 1e-8
-(measured: about 1e-11; the chaotic tumbling states amplify round-off the most).
+Cross-check figure: both sides run the same integrator (classical RK4, or semi-implicit
+Euler) at 5 ms on the same equations, so over 3 s (60 control steps of 50 ms, random
+forces of 5 N standard deviation) from four states (hanging, near upright, two fast
+tumbling states) the states agree to 1e-8 (measured: about 1e-11 for RK4 and 5e-11 for
+semi-implicit Euler; the chaotic tumbling states amplify round-off the most).
 """
 
 from __future__ import annotations
@@ -75,10 +76,12 @@ def test_mujoco_accelerations_equal_the_model_ode(system, rng):
         np.testing.assert_allclose(plant.data.qacc, expected, rtol=1e-10, atol=1e-10)
 
 
-def test_mujoco_and_swingup_trajectories_agree_to_integrator_accuracy(system):
-    """3 s of random forces from four states: RK4 at 5 ms on both sides."""
-    plant = MuJoCoPlant.from_system(system, dt=0.05, substeps=10)
-    ours = jax.jit(Discretization(system, 0.05, "rk4", 10).step)
+@pytest.mark.parametrize("integrator", ["rk4", "semi_implicit_euler"])
+def test_mujoco_and_swingup_trajectories_agree_to_integrator_accuracy(system, integrator):
+    """3 s of random forces from four states, 5 ms steps on both sides: RK4, and
+    semi-implicit Euler (MuJoCo's "Euler")."""
+    plant = MuJoCoPlant.from_system(system, dt=0.05, substeps=10, integrator=integrator)
+    ours = jax.jit(Discretization(system, 0.05, integrator, 10).step)
     forces = np.random.default_rng(7).normal(0.0, 5.0, (len(STARTS), 60, 1))
     worst = 0.0
     for x0, us in zip(STARTS, forces, strict=True):

@@ -23,10 +23,12 @@ import jax.numpy as jnp
 import numpy as np
 
 
+@jax.jit
 def _step(controller, x, cstate):
     return controller.step(x, cstate)
 
 
+@jax.jit
 def _init(controller, x, key):
     return controller.init(x, key)
 
@@ -37,8 +39,6 @@ class ControllerPolicy:
     def __init__(self, controller: Any, seed: int = 0):
         self.controller = controller
         self.seed = int(seed)
-        self._step = jax.jit(_step)
-        self._init = jax.jit(_init)
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -51,6 +51,6 @@ class ControllerPolicy:
     def __call__(self, observation) -> np.ndarray:
         x = jnp.asarray(observation, dtype=float)
         if self.state is None:
-            self.state = self._init(self.controller, x, jax.random.key(self.seed))
-        u, self.state, self.info = self._step(self.controller, x, self.state)
+            self.state = _init(self.controller, x, jax.random.key(self.seed))
+        u, self.state, self.info = _step(self.controller, x, self.state)
         return np.asarray(u, dtype=float)
