@@ -142,8 +142,8 @@ def reproduce(
         raise ConfigError(f"horizons must be positive integers, got {horizons}")
     config = validate(apply_overrides(config, {"steps": steps}))
     states0 = paper_states()
-    S, R, T, N = len(states0), runs, timed_runs, steps
-    seeds = config.seed + np.arange(R)
+    S, T, N = len(states0), timed_runs, steps
+    seeds = config.seed + np.arange(runs)
     total = len(controllers) * (1 + S * T * N) + len(horizons)
     done = 0
 
@@ -154,91 +154,11 @@ def reproduce(
             progress(description, done, total)
 
     t_start = time.perf_counter()
-    out: dict[str, list] = {
-        k: []
-        for k in (
-            "states",
-            "controls",
-            "iterations",
-            "status",
-            "fallback",
-            "timed_solve_time",
-            "timed_compile_time",
-            "timed_iterations",
-            "timed_states",
-            "batched_time",
-        )
-    }
-    x0s = jnp.asarray(np.repeat(states0, R, axis=0))
-    keys = jax.vmap(jax.random.key)(jnp.asarray(np.tile(seeds, S)))
-    for name in controllers:
-        cfg = apply_overrides(config, {"controller": name})
-        controller, plant = build_controller(cfg), build_plant(cfg)
-        report(f"{LABELS[name]}: compiling and simulating {S * R} runs (batched)")
-        t0 = time.perf_counter()
-        batch = jax.block_until_ready(_batched_jit(controller, plant, x0s, keys, N))
-        out["batched_time"].append(time.perf_counter() - t0)
-        shape = (S, R)
-        out["states"].append(np.asarray(batch.states).reshape(*shape, N + 1, -1))
-        out["controls"].append(np.asarray(batch.controls).reshape(*shape, N, -1))
-        for field in ("iterations", "status", "fallback"):
-            out[field].append(np.asarray(getattr(batch.info, field)).reshape(*shape, N))
-        report(f"{LABELS[name]}: timing", 1)
-        timed = {
-            k: np.zeros((S, T) + s)
-            for k, s in (
-                ("timed_solve_time", (N,)),
-                ("timed_compile_time", ()),
-                ("timed_iterations", (N,)),
-                ("timed_states", (N + 1, 6)),
-            )
-        }
-        for s in range(S):
-            for r in range(T):
-                label = f"{LABELS[name]}: timing run {r + 1}/{T} from {PAPER_STATES[s][1]:g} deg"
-                episode = simulate_timed(
-                    controller,
-                    plant,
-                    states0[s],
-                    N,
-                    jax.random.key(int(seeds[r])),
-                    on_step=lambda k, label=label: report(label, 1),
-                )
-                timed["timed_solve_time"][s, r] = episode.solve_time
-                timed["timed_compile_time"][s, r] = episode.compile_time
-                timed["timed_iterations"][s, r] = np.asarray(episode.info.iterations)
-                timed["timed_states"][s, r] = episode.states
-        for k, v in timed.items():
-            out[k].append(v)
-
-    horizon_fields = (
-        "horizon_status",
-        "horizon_cost",
-        "horizon_iterations",
-        "horizon_newton_share",
-        "horizon_mu_max",
-    )
-    study: dict[str, list] = {k: [] for k in horizon_fields}
-    cfg = apply_overrides(config, {"controller": "ddp"})
-    settings = ddp_settings(cfg, second_order=True)
-    for H in horizons:
-        report(f"horizon study: open-loop DDP at H = {H}")
-        problem = build_problem(cfg, H)
-        us = jnp.stack(
-            [
-                jax.random.uniform(jax.random.key(int(s)), (H, 1), minval=-1.0, maxval=1.0)
-                * cfg.ddp.init_scale
-                for s in seeds
-            ]
-        )
-        result = _open_loop_jit(problem, jnp.asarray(states0[-1]), problem.clip(us), settings)
-        for k, v in zip(horizon_fields, result, strict=True):
-            study[k].append(np.asarray(v))
-        report(f"horizon study: H = {H} done", 1)
-
-    raw = {k: np.stack(v) for k, v in out.items()}
-    for k in horizon_fields:
-        raw[k] = np.stack(study[k]) if horizons else np.zeros((0, R))
+    per_controller = [
+        _controller_runs(config, name, states0, seeds, N, T, report) for name in controllers
+    ]
+    raw = {k: np.stack([d[k] for d in per_controller]) for k in per_controller[0]}
+    raw.update(_horizon_study(config, horizons, states0[-1], seeds, report))
     raw.update(
         controllers=np.array(controllers),
         state_names=np.array([n for n, _ in PAPER_STATES]),
@@ -250,6 +170,82 @@ def reproduce(
         wall_time_s=np.array(time.perf_counter() - t_start),
     )
     return raw
+
+
+def _controller_runs(config, name, states0, seeds, N, T, report) -> dict[str, np.ndarray]:
+    """One controller: all runs from all states in one batched call, then the first T
+    runs of each state through the timed path."""
+    S, R = len(states0), len(seeds)
+    cfg = apply_overrides(config, {"controller": name})
+    controller, plant = build_controller(cfg), build_plant(cfg)
+    report(f"{LABELS[name]}: compiling and simulating {S * R} runs (batched)")
+    x0s = jnp.asarray(np.repeat(states0, R, axis=0))
+    keys = jax.vmap(jax.random.key)(jnp.asarray(np.tile(seeds, S)))
+    t0 = time.perf_counter()
+    batch = jax.block_until_ready(_batched_jit(controller, plant, x0s, keys, N))
+    out = {
+        "batched_time": np.array(time.perf_counter() - t0),
+        "states": np.asarray(batch.states).reshape(S, R, N + 1, -1),
+        "controls": np.asarray(batch.controls).reshape(S, R, N, -1),
+    }
+    for field in ("iterations", "status", "fallback"):
+        out[field] = np.asarray(getattr(batch.info, field)).reshape(S, R, N)
+    report(f"{LABELS[name]}: timing", 1)
+    out["timed_solve_time"] = np.zeros((S, T, N))
+    out["timed_compile_time"] = np.zeros((S, T))
+    out["timed_iterations"] = np.zeros((S, T, N))
+    out["timed_states"] = np.zeros((S, T, N + 1, states0.shape[1]))
+    for s in range(S):
+        for r in range(T):
+            label = f"{LABELS[name]}: timing run {r + 1}/{T} from {PAPER_STATES[s][1]:g} deg"
+            episode = simulate_timed(
+                controller,
+                plant,
+                states0[s],
+                N,
+                jax.random.key(int(seeds[r])),
+                on_step=lambda k, label=label: report(label, 1),
+            )
+            out["timed_solve_time"][s, r] = episode.solve_time
+            out["timed_compile_time"][s, r] = episode.compile_time
+            out["timed_iterations"][s, r] = np.asarray(episode.info.iterations)
+            out["timed_states"][s, r] = episode.states
+    return out
+
+
+HORIZON_FIELDS = (
+    "horizon_status",
+    "horizon_cost",
+    "horizon_iterations",
+    "horizon_newton_share",
+    "horizon_mu_max",
+)
+
+
+def _horizon_study(config, horizons, x0, seeds, report) -> dict[str, np.ndarray]:
+    """Open-loop full DDP from ``x0`` at each horizon, one solve per seed from the random
+    initial controls of Algorithm 1: arrays (G, R) named ``HORIZON_FIELDS``."""
+    cfg = apply_overrides(config, {"controller": "ddp"})
+    settings = ddp_settings(cfg, second_order=True)
+    study: dict[str, list] = {k: [] for k in HORIZON_FIELDS}
+    for H in horizons:
+        report(f"horizon study: open-loop DDP at H = {H}")
+        problem = build_problem(cfg, H)
+        us = (
+            jnp.stack(
+                [
+                    jax.random.uniform(jax.random.key(int(s)), (H, 1), minval=-1.0, maxval=1.0)
+                    for s in seeds
+                ]
+            )
+            * cfg.ddp.init_scale
+        )
+        result = _open_loop_jit(problem, jnp.asarray(x0), problem.clip(us), settings)
+        for k, v in zip(HORIZON_FIELDS, result, strict=True):
+            study[k].append(np.asarray(v))
+        report(f"horizon study: H = {H} done", 1)
+    R = len(seeds)
+    return {k: np.stack(v) if v else np.zeros((0, R)) for k, v in study.items()}
 
 
 # --- per-run metrics, tables and verdicts: functions of the raw arrays ---------------------
@@ -739,6 +735,8 @@ def _differences(config: Config) -> list[str]:
 def _agreement(raw) -> str:
     """How far the timed runs follow the batched runs of the same seeds, per controller."""
     T = raw["timed_states"].shape[2]
+    if T == 0:
+        return "no timed runs"
     parts = []
     for c, name in enumerate(raw["controllers"]):
         dev = np.max(np.abs(raw["timed_states"][c] - raw["states"][c, :, :T]), axis=(0, 1, 3))
