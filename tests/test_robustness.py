@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from swingup import CartDoublePendulum, Discretization
+from swingup import CartDoublePendulum, ConfigError, Discretization
 from swingup.config import Config, apply_overrides
 from swingup.control import DDPController
 from swingup.control.mpc import StepInfo
@@ -330,3 +330,30 @@ def test_20000_step_closed_loop_compiles_once_stays_finite_and_does_not_grow():
     assert run.rss_mb[-1] - run.rss_mb[1] < 20.0  # MB, after the first chunk's warm-up
     final = np.asarray(run.final_state)
     assert np.all(np.cos(final[[2, 4]]) > 0.98) and abs(final[0]) < 0.2  # still up
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ModelFeedback(Feedback):
+    """``Feedback`` with a model (``problem.dynamics``), as the observer needs."""
+
+    problem: Problem = None
+
+
+def test_observer_passes_a_perfect_measurement_and_filters_noise():
+    from swingup.control import Observed
+
+    ctrl = ModelFeedback(jnp.array([2.0, 3.0]), Problem(Mass(), None, 1))
+    x0, key = jnp.array([1.0, 0.0]), jax.random.key(0)
+    run = jax.jit(simulate, static_argnums=3)
+    clean = run(ctrl, Mass(), x0, 40, key)
+    observed = run(Observed(ctrl, 0.3), Mass(), x0, 40, key)  # model = plant, no noise
+    np.testing.assert_allclose(observed.states, clean.states, rtol=1e-12, atol=1e-12)
+    noisy = Plant(Mass(), measurement_noise=jnp.array([0.05, 0.05]))
+    raw = run(ctrl, noisy, x0, 2000, key)
+    filtered = run(Observed(ctrl, 0.3), noisy, x0, 2000, key)
+    # the force noise drops ~3x (measured 0.195 -> 0.067 N), the velocity jitter ~25 %
+    assert float(jnp.std(filtered.controls[100:])) < 0.5 * float(jnp.std(raw.controls[100:]))
+    assert float(jnp.std(filtered.states[100:, 1])) < 0.85 * float(jnp.std(raw.states[100:, 1]))
+    with pytest.raises(ConfigError, match="observer gain"):
+        Observed(ctrl, 0.0)

@@ -144,6 +144,9 @@ class Config:
     steps: int = 200
     seed: int = 0
     x0: list[float] = field(default_factory=lambda: list(HANGING))
+    #: state estimate the controller acts on: x_hat = x_pred + observer_gain (y - x_pred)
+    #: with x_pred the model's prediction (``swingup.control.Observed``); 1 = raw measurement
+    observer_gain: float = 1.0
     model: ModelConfig = field(default_factory=ModelConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     cost: CostConfig = field(default_factory=CostConfig)
@@ -298,6 +301,8 @@ def validate(config: Config) -> Config:
         raise ConfigError("cost weights Q and R must be finite and non-negative")
     if not 0.0 <= config.mppi.noise_smoothing < 1.0:
         raise ConfigError("mppi.noise_smoothing must be in [0, 1)")
+    if not 0.0 < config.observer_gain <= 1.0:
+        raise ConfigError(f"observer_gain must be in (0, 1], got {config.observer_gain}")
     _validate_plant(config.plant)
     if config.plant.engine not in PLANT_ENGINES:
         engines = ", ".join(PLANT_ENGINES)

@@ -165,3 +165,53 @@ class MPPIController:
         iterations = jnp.asarray(self.settings.iterations)
         info = StepInfo(res.cost, iterations, res.status, fallback, res.effective_samples)
         return u, new, info
+
+
+class ObserverState(NamedTuple):
+    """The wrapped controller's state, the current estimate and the last control."""
+
+    inner: object
+    x_hat: jax.Array  # (n,)
+    u_prev: jax.Array  # (m,)
+    fresh: jax.Array  # () True until the first measurement has arrived
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Observed:
+    """``controller`` acting on a filtered state estimate instead of the raw measurement.
+
+    A fixed-gain predictor-corrector (a steady-state Kalman filter with gain ``gain`` I):
+
+        x_pred = F(x_hat_{k-1}, u_{k-1})            (the controller's model)
+        x_hat_k = x_pred + gain (y_k - x_pred)      (y_k: the measurement)
+
+    and ``x_hat_0 = y_0``.  ``gain`` 1 passes the measurement through; smaller gains trust
+    the model more.  For white measurement noise of std sigma on a well-predicted state the
+    estimate's error has std ``sigma sqrt(gain / (2 - gain))`` (0.42 sigma at gain 0.3),
+    which keeps high-gain feedback from turning sensor noise into force noise.
+    """
+
+    controller: object
+    gain: float = 1.0
+
+    def __post_init__(self) -> None:
+        g = self.gain
+        if isinstance(g, int | float) and not 0.0 < g <= 1.0:
+            raise ConfigError(f"observer gain must be in (0, 1], got {g}")
+
+    @property
+    def problem(self) -> Problem:
+        return self.controller.problem
+
+    def init(self, x0: jax.Array, key: jax.Array) -> ObserverState:
+        m = self.problem.control_dim
+        x0 = jnp.asarray(x0, dtype=float)
+        return ObserverState(self.controller.init(x0, key), x0, jnp.zeros(m), jnp.array(True))
+
+    def step(self, y: jax.Array, state: ObserverState):
+        predicted = self.problem.dynamics.step(state.x_hat, state.u_prev)
+        x_hat = predicted + self.gain * (y - predicted)
+        x_hat = jnp.where(state.fresh | ~jnp.all(jnp.isfinite(x_hat)), y, x_hat)
+        u, inner, info = self.controller.step(x_hat, state.inner)
+        return u, ObserverState(inner, x_hat, u, jnp.array(False)), info

@@ -5,7 +5,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from swingup.config import Config, validate
-from swingup.control import DDPController, MPPIController
+from swingup.control import DDPController, MPPIController, Observed
 from swingup.costs import TrackingCost
 from swingup.plant import Friction, Plant, serial_chain_damping
 from swingup.problem import Problem
@@ -134,8 +134,16 @@ def build_controller(config: Config) -> DDPController | MPPIController:
             lqr_gain=gain,
             error_limit=error_limit,
         )
-        return MPPIController(problem, settings)
+        return _observed(config, MPPIController(problem, settings))
     settings = ddp_settings(config, second_order=config.controller == "ddp")
-    return DDPController(
-        build_problem(config), settings, config.ddp.init_scale, config.ddp.warm_start
+    return _observed(
+        config,
+        DDPController(
+            build_problem(config), settings, config.ddp.init_scale, config.ddp.warm_start
+        ),
     )
+
+
+def _observed(config: Config, controller):
+    """The controller behind the state observer when ``observer_gain`` < 1."""
+    return controller if config.observer_gain == 1.0 else Observed(controller, config.observer_gain)
