@@ -40,6 +40,7 @@ TOML_TEXT = {
     "unknown key": "[plant]\nbogus = 1\n",
     "malformed": "[plant\nu_max = ",
     "string for int": 'steps = "many"\n',
+    "observer gain": "observer_gain = 0.0\n",
 }
 
 
@@ -88,6 +89,7 @@ CASES = [
     ("u_max", "cli", ["run", "--u-max", "-1"], "u_max must be positive"),
     ("u_max", "toml", "negative u_max", "plant.u_max must be positive"),
     ("u_max", "api", lambda: Plant(None, u_max=0.0), "u_max must be positive"),
+    ("observer", "toml", "observer gain", "observer_gain must be in (0, 1]"),
     # sweep sizes
     ("episodes", "cli", ["sweep", "--episodes", "0"], "--episodes must be a positive"),
     ("chunk", "cli", ["sweep", "--chunk-size", "-2"], "--chunk-size must be a positive"),
