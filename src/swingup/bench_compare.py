@@ -20,13 +20,15 @@ square of the pinocchio coordinates (no angle wrapping), a user-style JAX cost h
     l(x, u) = sum_i w_i z_i^2 + R u^2,   l_N(x) = s sum_i w_i z_i^2,
     z = (p, th1, th2 - th1, p_dot, th1_dot, th2_dot - th1_dot),
 
-with the paper's weights moved onto z, semi-implicit Euler at dt = 0.05 s on both sides
-(crocoddyl's ``IntegratedActionModelEuler`` is the symplectic Euler too) and MPC from
-the same initial state on the same plant.  Crocoddyl's actuation is full (force and two
-joint torques) with a control weight of 1e9 on each torque, so they stay at rounding
-size (boxing them to [0, 0] instead makes its box solvers take ~20 iterations per warm
-step); its own C++ ``SolverDDP`` and ``SolverFDDP`` solve it.  crocoddyl's activation is
-1/2 r^T W r, hence W = 2 w, and it multiplies a running cost by dt.  ``compare_crocoddyl``
+with the paper's weights moved onto z, semi-implicit Euler on both sides (crocoddyl's
+``IntegratedActionModelEuler`` is the symplectic Euler too; dt = 0.05 s at H = 10, and a
+0.5 s horizon at H = 50 too, see ``dt_for``).  crocoddyl solves from each state of
+swingup's own closed loop, so both solve the same sequence of problems.  Its actuation is
+full (force and two joint torques) with a control weight of 1e14 on each torque: they stay
+below 1e-9 N m and the optimum is within 1e-8 (relative) of swingup's.  (Boxing them to
+[0, 0] instead makes crocoddyl's box solvers take ~20 iterations per warm step.)  Its own
+C++ ``SolverDDP`` and ``SolverFDDP`` solve it.  crocoddyl's activation is 1/2 r^T W r,
+hence W = 2 w, and it multiplies a running cost by dt.  ``compare_crocoddyl`` also
 checks that both reach the same cost at every step.
 
 pytorch_mppi gets the paper's MPPI problem (tracking cost with wrapped angles) written in
@@ -60,7 +62,7 @@ def dt_for(horizon: int) -> float:
 
 X0 = (0.0, 0.0, 0.3, 0.0, 0.3, 0.0)
 FORCE_LIMIT = None  # the paper has no force limit
-TORQUE_PENALTY = 1e9  # crocoddyl: weight on the two joint torques (exactly zero in swingup)
+TORQUE_PENALTY = 1e14  # crocoddyl: weight on the two joint torques (exactly zero in swingup)
 
 
 def to_relative(x):

@@ -917,30 +917,63 @@ def config_to_toml(config: Config) -> str:
 @app.command()
 def bench(
     quick: Annotated[
-        bool, typer.Option("--quick", help="Only the paper-preset controllers (H = 10).")
+        bool,
+        typer.Option("--quick", help="Fewer cases (H = 10 and MPPI K = 1024), fewer calls."),
     ] = False,
     steps: Annotated[int, typer.Option("--steps", help="Control steps per episode.")] = 200,
+    compare: Annotated[
+        bool,
+        typer.Option(
+            "--compare", help="Also time crocoddyl and pytorch_mppi (pip install '.[bench]')."
+        ),
+    ] = False,
     json_out: Annotated[
         Path | None, typer.Option("--json", help="Also write the figures to this JSON file.")
     ] = None,
 ) -> None:
-    """Time the compiled controller step: compile time, cold first step, warm median."""
+    """Time the solvers and the compiled controller step (see swingup.bench)."""
     with _user_errors():
         if steps < 2:
             raise ConfigError(f"--steps must be at least 2, got {steps}")
+        if compare:
+            import importlib.util
+
+            missing = [
+                name
+                for name in ("crocoddyl", "pinocchio", "torch", "pytorch_mppi")
+                if importlib.util.find_spec(name) is None
+            ]
+            if missing:
+                raise ConfigError(
+                    f"--compare needs {', '.join(missing)}: pip install 'swingup[bench]'"
+                )
         from swingup.bench import run_bench
 
-        report = run_bench(quick=quick, steps=steps)
-        rows = [
-            (
-                name,
-                f"{r['warm_median_ms']:.3f} ms (p10 {r['warm_p10_ms']:.3f}, p90 "
-                f"{r['warm_p90_ms']:.3f}); first {r['first_step_ms']:.1f} ms; "
-                f"compile {r['compile_s']:.1f} s; {r['iterations_median']:g} it/step",
+        report = run_bench(quick=quick, steps=steps, compare=compare)
+        rows = []
+        for name, r in report["results"].items():
+            extra = (
+                f"{r['sample_steps_per_s']:.3g} sample-steps/s"
+                if "sample_steps_per_s" in r
+                else f"{r['iterations_median']:g} it/step, {r['per_iteration_ms']:.3f} ms/it"
             )
-            for name, r in report["results"].items()
-        ]
+            pieces = ", ".join(f"{k} {v:.3f}" for k, v in r["breakdown_ms"].items())
+            rows.append(
+                (
+                    name,
+                    f"{r['warm_median_ms']:.3f} ms (p10 {r['warm_p10_ms']:.3f}, p90 "
+                    f"{r['warm_p90_ms']:.3f}); first {r['first_step_ms']:.1f} ms; "
+                    f"compile {r['compile_s']:.1f} s; {extra}; pieces [ms]: {pieces}",
+                )
+            )
         _print_table("warm MPC step, median over the episode", rows)
+        batched = [
+            (name, f"{b['episodes_per_s']:.1f} episodes/s ({b['episodes']} x {b['steps']} steps)")
+            for name, b in report["batched"].items()
+        ]
+        _print_table("closed-loop episodes under vmap", batched)
+        if "compare" in report:
+            typer.echo(json.dumps(report["compare"], indent=2))
         if json_out is not None:
             json_out.write_text(json.dumps(report, indent=2))
             typer.echo(f"written: {json_out}")

@@ -1,0 +1,152 @@
+"""The speed benchmark (``swingup bench``) and its comparisons: every figure is produced, the
+float32 MPPI path agrees with float64, the GPU script runs at toy sizes, and -- with the
+``[bench]`` extra installed -- our dynamics match pinocchio's ABA, crocoddyl solves the very
+same problem, and the torch port of the model used for pytorch_mppi matches ours."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from swingup import bench
+from swingup.config import apply_overrides
+from swingup.experiments import build_controller, get_preset
+from swingup.solvers import ddp, mppi
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_bench_case_reports_every_figure():
+    r = bench.bench_case("ilqr-paper-H10", steps=6, calls=3)
+    for key in ("compile_s", "first_step_ms", "warm_median_ms", "warm_p10_ms", "warm_p90_ms"):
+        assert np.isfinite(r[key]) and r[key] > 0, key
+    assert r["warm_p10_ms"] <= r["warm_median_ms"] <= r["warm_p90_ms"]
+    assert r["iterations_median"] >= 1 and r["horizon"] == 10
+    assert set(r["breakdown_ms"]) == {
+        "derivatives",
+        "backward_pass",
+        "forward_rollout",
+        "solve_1_iteration",
+    }
+    assert all(v > 0 for v in r["breakdown_ms"].values())
+
+
+def test_mppi_float32_update_matches_float64():
+    """The same perturbations give the same update in single and double precision."""
+    controller = build_controller(apply_overrides(get_preset("paper"), {"controller": "mppi"}))
+    problem, s64 = controller.problem, controller.settings
+    x0 = jnp.array([0.0, 0.0, 0.3, 0.0, 0.3, 0.0])
+    us = jnp.zeros((problem.horizon, 1))
+    eps = mppi.sample_noise(jax.random.key(3), s64, (s64.samples, problem.horizon, 1), 2.0)
+    s32 = dataclasses.replace(s64, temperature=1e4)
+    s64 = dataclasses.replace(s64, temperature=1e4)  # smooth weights: rounding-insensitive
+    sigma = jnp.array([2.0])
+    update = jax.jit(mppi.update, static_argnums=())
+    ref = update(problem, x0, us, eps, sigma, s64)
+    f32 = mppi._cast_floats
+    low = update(
+        f32(problem, jnp.float32),
+        x0.astype(jnp.float32),
+        us.astype(jnp.float32),
+        eps.astype(jnp.float32),
+        sigma.astype(jnp.float32),
+        f32(s32, jnp.float32),
+    )
+    assert low.us.dtype == jnp.float32
+    np.testing.assert_allclose(low.us, ref.us, rtol=1e-3, atol=1e-4)
+    # solve() with dtype float32 answers in float64, finite
+    res = jax.jit(mppi.solve)(
+        problem,
+        x0,
+        us,
+        jax.random.key(0),
+        dataclasses.replace(controller.settings, dtype="float32"),
+    )
+    assert res.us.dtype == jnp.float64 and np.all(np.isfinite(res.us))
+
+
+def test_gpu_script_runs_small():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import gpu_bench
+    finally:
+        sys.path.pop(0)
+    m = gpu_bench.mppi_step(samples=64, horizon=10, calls=2)
+    b = gpu_bench.batched_ddp(episodes=2, horizon=5, calls=1, second_order=False)
+    assert m["warm_step_ms"] > 0 and m["sample_steps_per_s"] > 0
+    assert b["solves_per_s"] > 0
+
+
+needs_pinocchio = pytest.mark.skipif(
+    importlib.util.find_spec("pinocchio") is None, reason="needs the [bench] extra (pin)"
+)
+needs_crocoddyl = pytest.mark.skipif(
+    importlib.util.find_spec("crocoddyl") is None, reason="needs the [bench] extra (crocoddyl)"
+)
+needs_torch = pytest.mark.skipif(
+    importlib.util.find_spec("torch") is None or importlib.util.find_spec("pytorch_mppi") is None,
+    reason="needs the [bench] extra (torch, pytorch-mppi)",
+)
+
+
+@needs_pinocchio
+def test_accelerations_match_pinocchio_aba():
+    from swingup.bench_compare import check_dynamics
+    from swingup.systems import CartDoublePendulum
+
+    rng = np.random.default_rng(0)
+    states = rng.uniform(-3.0, 3.0, (100, 6))
+    forces = rng.uniform(-50.0, 50.0, 100)
+    for model in (CartDoublePendulum(), CartDoublePendulum(m0=1.5, m1=0.5, m2=0.75, L2=0.75)):
+        err, scale = check_dynamics(states, forces, model)
+        assert err <= 1e-12 * scale, (err, scale)
+
+
+@needs_crocoddyl
+def test_crocoddyl_solves_the_same_problem():
+    """Cold solves from the same state reach the same optimal cost, and the comparison
+    (both on swingup's closed-loop states) runs and agrees step by step."""
+    import crocoddyl
+
+    from swingup import bench_compare as bc
+
+    x0 = np.asarray(bc.X0)
+    problem = bc.crocoddyl_problem(10, bc.to_relative(x0))
+    solver = crocoddyl.SolverFDDP(problem)
+    solver.th_stop = 1e-12
+    solver.solve([], [], 100, False)
+    ours = jax.jit(ddp.solve)(
+        bc.shared_problem(10),
+        jnp.asarray(x0),
+        jnp.zeros((10, 1)),
+        ddp.DDPSettings(100, False, tolerance=1e-12),
+    )
+    assert float(ours.cost) == pytest.approx(solver.cost, rel=1e-7)
+    assert np.max(np.abs(np.array(solver.us)[:, 1:])) < 1e-6  # torques: penalised to ~0
+    row = bc.compare_crocoddyl(horizons=(10,), steps=5)["H10"]
+    assert row["max_rel_cost_gap_ilqr_vs_fddp_warm"] < 1e-3
+    assert row["ratio_crocoddyl_best_over_swingup_ilqr"] > 0
+
+
+@needs_torch
+def test_torch_model_matches_ours_and_pytorch_mppi_runs():
+    import torch
+
+    from swingup import bench_compare as bc
+
+    step, running, terminal = bc._torch_pendulum(torch, torch.float64)
+    rng = np.random.default_rng(1)
+    x = rng.uniform(-2.0, 2.0, (50, 6))
+    u = rng.uniform(-20.0, 20.0, (50, 1))
+    ours = jax.vmap(bc._plant().step)(jnp.asarray(x), jnp.asarray(u))
+    theirs = step(torch.tensor(x), torch.tensor(u)).numpy()
+    np.testing.assert_allclose(theirs, ours, rtol=1e-12, atol=1e-12)
+    run = bc.pytorch_mppi_mpc(samples=32, horizon=5, steps=3, dtype="float32", threads=1)
+    assert np.all(run["times"] > 0)
