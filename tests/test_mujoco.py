@@ -192,3 +192,19 @@ def test_ilqr_with_the_identified_model_swings_up_gymnasiums_double_pendulum():
     m = run(get_preset("gymnasium")).metrics
     assert m["stayed_at_goal"] and m["steps_to_goal"] < 100, m
     assert abs(m["final_cart_position"]) < 0.1 and m["max_abs_u"] <= 500.0
+
+
+def test_cli_run_plant_flag_records_the_engine(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from swingup.cli import app
+
+    out = tmp_path / "run"
+    args = ["run", "--preset", "paper", "--steps", "3", "--plant", "mujoco", "--out", str(out)]
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert json.loads((out / "config.json").read_text())["plant"]["engine"] == "mujoco"
+    res = CliRunner().invoke(app, ["run", "--plant", "bullet", "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2 and "unknown plant.engine 'bullet'" in res.output
