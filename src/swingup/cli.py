@@ -520,9 +520,18 @@ def reproduce(
     controllers: Annotated[
         str, typer.Option("--controllers", help="Comma-separated, from ddp,ilqr,mppi.")
     ] = "ddp,ilqr,mppi",
+    batched: Annotated[
+        bool,
+        typer.Option(
+            "--batched",
+            help="Simulate all runs of a controller in one vmap-ed call (pays off on many "
+            "cores or an accelerator; on a 2-core CPU the default, every run timed, is faster).",
+        ),
+    ] = False,
     timed_runs: Annotated[
-        int, typer.Option("--timed-runs", help="Runs per start also timed step by step.")
-    ] = 1,
+        int | None,
+        typer.Option("--timed-runs", help="With --batched: runs per start also timed."),
+    ] = None,
     horizons: Annotated[
         str | None,
         typer.Option(
@@ -570,7 +579,8 @@ def reproduce(
                     progress(done, total, text)
 
                 raw = rep.reproduce(
-                    cfg, runs=runs, timed_runs=timed_runs, controllers=names, progress=report,
+                    cfg, runs=runs, timed_runs=timed_runs, controllers=names, batched=batched,
+                    progress=report,
                     **({} if study is None else {"horizons": study}),
                 )  # fmt: skip
                 rep.save(out_dir, raw, cfg, animations=animations, progress=report)
@@ -650,7 +660,11 @@ def sweep(
     ] = None,
     vary: Annotated[
         list[str] | None,
-        typer.Option("--vary", help="Sweep any config key: KEY=V1,V2,... (repeatable)."),
+        typer.Option(
+            "--vary",
+            help="Sweep any config key: KEY=V1,V2,... or, for a list-valued key, "
+            "KEY='A1,A2;B1,B2' (repeatable).",
+        ),
     ] = None,
     chunk_size: Annotated[
         int, typer.Option("--chunk-size", help="Episodes per vmap-ed chunk (bounds memory).")
@@ -699,7 +713,8 @@ def sweep(
                 factors[name] = values
         for item in vary or []:
             key, value = parse_assignment(item)
-            factors[key] = [v.strip() for v in value.split(",")]
+            separator = ";" if ";" in value else ","  # ';' between list values
+            factors[key] = [v.strip() for v in value.split(separator)]
         spec = SweepSpec(
             base=cfg.to_dict(),
             factors=factors,
