@@ -139,3 +139,16 @@ def test_workers_give_the_same_rows_as_one_process(tmp_path):
     run_sweep(spec, tmp_path / "one")
     run_sweep(spec, tmp_path / "two", workers=2)
     assert _rows(tmp_path / "one" / "episodes.csv") == _rows(tmp_path / "two" / "episodes.csv")
+
+
+def test_success_plot_groups_by_list_valued_factors(tmp_path):
+    from swingup.sweep import plot_success_vs_factors
+
+    cells = [
+        {"noise": n, "cost.Q": q, "success_rate": 0.5, "ci95": [0.2, 0.8]}
+        for q in ([1.0, 2.0], [3.0, 4.0])
+        for n in (0.0, 0.01)
+    ]
+    summary = {"factors": {"noise": [0.0, 0.01], "cost.Q": [[1.0, 2.0], [3.0, 4.0]]}}
+    paths = plot_success_vs_factors({**summary, "cells": cells}, tmp_path)
+    assert [p.name for p in paths] == ["success_vs_noise.png"]

@@ -533,7 +533,7 @@ def plot_success_vs_factors(summary: dict[str, Any], out: Path) -> list[Path]:
         others = [f for f in factors if f != name]
         groups: dict[tuple, list[dict]] = {}
         for e in summary["cells"]:
-            groups.setdefault(tuple(e[f] for f in others), []).append(e)
+            groups.setdefault(tuple(str(e[f]) for f in others), []).append(e)  # lists too
         fig, ax = plt.subplots(figsize=(6, 4))
         for label, entries in groups.items():
             entries = sorted(entries, key=lambda e: e[name])
