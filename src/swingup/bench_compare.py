@@ -384,9 +384,9 @@ def compare_pytorch_mppi(cases=((100, 10), (1024, 50), (4096, 50)), steps: int =
     out = {}
     for K, H in cases:
         ours = 1e3 * float(np.median(swingup_mppi_mpc(K, H, steps, "float32")["times"][1:]))
-        theirs = {
-            t: 1e3 * float(np.median(pytorch_mppi_mpc(K, H, steps, "float32", t)["times"][1:]))
-            for t in (1, 2)
+        theirs = {  # two threads can be very slow on a busy machine: fewer steps
+            t: 1e3 * float(np.median(pytorch_mppi_mpc(K, H, n, "float32", t)["times"][1:]))
+            for t, n in ((1, steps), (2, min(steps, 10)))
         }
         out[f"K{K}-H{H}"] = {
             "swingup_warm_median_ms": ours,

@@ -33,10 +33,10 @@ def wrap_angle(a: jax.Array) -> jax.Array:
 def state_error(x: jax.Array, target: jax.Array, angle_indices: tuple[int, ...]) -> jax.Array:
     """x - target with the angle entries wrapped to [-pi, pi)."""
     e = x - target
-    if angle_indices:
-        idx = jnp.array(angle_indices)
-        e = e.at[idx].set(wrap_angle(e[idx]))
-    return e
+    if not angle_indices:
+        return e
+    # entry by entry from the static indices: no gather/scatter, which XLA cannot fuse
+    return jnp.stack([wrap_angle(e[i]) if i in angle_indices else e[i] for i in range(e.shape[0])])
 
 
 @jax.tree_util.register_dataclass
@@ -61,12 +61,12 @@ class TrackingCost:
         """Each named term of the running cost (``u=None``: terminal, no control term)."""
         target = jnp.zeros_like(x) if self.target is None else jnp.asarray(self.target)
         e = state_error(x, target, self.angle_indices)
-        idx = jnp.array(self.angle_indices, dtype=int)
+        angles = jnp.stack([e[i] for i in self.angle_indices]) if self.angle_indices else e[:0]
         angle_cos = 0.0 if self.angle_cos is None else jnp.asarray(self.angle_cos)
         overshoot = jnp.abs(x[0] - target[0]) - self.cart_limit
         terms = {
             "state": jnp.sum(jnp.asarray(self.Q) * e**2),
-            "angle_cos": jnp.sum(angle_cos * (1.0 - jnp.cos(e[idx]))),
+            "angle_cos": jnp.sum(angle_cos * (1.0 - jnp.cos(angles))),
             "cart_wall": self.cart_wall * jax.nn.relu(overshoot) ** 2,
         }
         if u is not None:
