@@ -4,7 +4,7 @@ follow the data.
 
 The CLI run is small (paper preset, MPPI only, 2 runs, 20 steps, no horizon study) and is
 shared by the tests through a module-scoped fixture; the verdict logic is checked on
-synthetic raw arrays, without JAX.  The slow test runs all three controllers.
+synthetic raw arrays, without JAX.  The slow test runs all three controllers batched.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def test_table1_is_computed_from_the_timed_runs(folder):
     raw, _ = rep.load(folder)
     (row,) = _rows(folder / "table1.csv")
     times = raw["timed_solve_time"][0]  # (S, T, N) seconds
-    assert times.shape == (3, 1, 20) and np.all(times > 0)
+    assert times.shape == (3, 2, 20) and np.all(times > 0)  # every run is timed
     assert float(row["first5_mean_s"]) == pytest.approx(np.mean(times[..., :5]), rel=1e-12)
     assert float(row["all_mean_s"]) == pytest.approx(np.mean(times), rel=1e-12)
     assert float(row["compile_s"]) == pytest.approx(raw["timed_compile_time"][0, 0, 0])
@@ -103,9 +103,11 @@ def test_convergence_is_computed_from_the_batched_runs(folder):
     assert int(rows["all"]["runs"]) == 6 and float(rows["all"]["paper_steps"]) == 40.3
 
 
-def test_timed_runs_reproduce_the_batched_trajectories(folder):
+def test_the_trajectories_are_the_timed_runs(folder):
     raw, _ = rep.load(folder)
-    np.testing.assert_allclose(raw["timed_states"][0], raw["states"][0][:, :1], atol=1e-8)
+    assert "timed_states" not in raw  # nothing to cross-check: one set of runs
+    assert raw["timed_iterations"].shape == raw["iterations"].shape == (1, 3, 2, 20)
+    assert "the trajectories are the timed runs" in (folder / "report.md").read_text()
 
 
 def test_plot_rebuilds_the_same_tables_without_rerunning(folder, tmp_path):
@@ -139,7 +141,8 @@ def test_run_animate_writes_a_gif(folder, tmp_path):
         (["reproduce", "--runs", "0"], "runs must be an integer >= 1"),
         (["reproduce", "--controllers", "ddp,foo"], "unknown controller"),
         (["reproduce", "--horizons", "10,x"], "--horizons expects comma-separated integers"),
-        (["reproduce", "--timed-runs", "3", "--runs", "2"], "timed_runs (3) cannot exceed runs"),
+        (["reproduce", "--batched", "--timed-runs", "3", "--runs", "2"], "cannot exceed runs"),
+        (["reproduce", "--timed-runs", "1"], "timed_runs applies to batched runs"),
         (["run", "--animate", "movie.avi"], "must end in .gif or .mp4"),
     ],
 )
@@ -224,11 +227,12 @@ def test_a_tie_is_not_a_win():
 
 
 @pytest.mark.slow
-def test_all_three_controllers_and_the_horizon_study(tmp_path, monkeypatch):
+def test_batched_runs_all_three_controllers_and_the_horizon_study(tmp_path, monkeypatch):
+    """vmap-ed trajectories; the timed run of each state follows the batched one."""
     monkeypatch.setenv("SWINGUP_CACHE_DIR", "")
     out = tmp_path / "all"
     result = _invoke("reproduce", "--preset", "paper", "--runs", "2", "--steps", "20",
-                     "--horizons", "10,20", "--out", out)  # fmt: skip
+                     "--horizons", "10,20", "--batched", "--out", out)  # fmt: skip
     assert result.exit_code == 0, result.output
     raw, _ = rep.load(out)
     assert list(raw["controllers"]) == ["ddp", "ilqr", "mppi"]

@@ -12,13 +12,17 @@ degrees -- ``runs`` runs each, run r with the PRNG key ``jax.random.key(seed + r
 (MPPI's noise; DDP's random initial control sequence, the paper's Algorithm 1).  So run r
 from a state is exactly ``swingup run --controller C --x0 ... --seed <seed + r>``.
 
-- Trajectories: for each controller one compiled call, ``vmap`` of ``sim.simulate`` over
-  all runs and initial states.  (Under ``vmap`` a solver's while-loop runs until its
-  slowest lane stops, so this call's wall time says nothing about one run.)
-- Timings: the first ``timed_runs`` runs of every initial state again through
-  ``sim.simulate_timed`` (one compiled step called from Python, each call timed after
-  ``block_until_ready``).  Compile time is kept apart.  The timed runs must reproduce the
-  batched trajectories; the largest difference is reported.
+- Runs: by default every run goes through ``sim.simulate_timed`` (one compiled controller
+  step called from Python, each call timed after ``block_until_ready``, compile time kept
+  apart), so trajectories and timings come from the same runs and each controller is
+  compiled once.  With ``batched=True`` all runs of a controller are one compiled call,
+  ``vmap`` of ``sim.simulate`` over runs and initial states, and only the first
+  ``timed_runs`` runs of each state are repeated through the timed path (the report says
+  how far they agree).  Under ``vmap`` a solver's while-loop runs until its slowest lane
+  stops and the batched program is a second compilation, so on a 2-core CPU batching was
+  the slower choice (measured: paper preset, DDP 21.7 s batched vs ~11 s of compile and
+  ~6 s of runs timed; default preset, DDP 223 s batched); it pays where many cores or an
+  accelerator run the lanes in parallel.
 - Horizon study (the paper's claim that long horizons make DDP's backward pass
   ill-conditioned): one open-loop full-DDP solve from hanging per run and horizon in
   ``horizons``, from the random initial controls of Algorithm 1.
@@ -112,22 +116,30 @@ def reproduce(
     config: Config,
     runs: int = 10,
     steps: int | None = None,
-    timed_runs: int = 1,
+    timed_runs: int | None = None,
     horizons: tuple[int, ...] = DEFAULT_HORIZONS,
     controllers: tuple[str, ...] = CONTROLLERS,
+    batched: bool = False,
     progress: Progress | None = None,
 ) -> dict[str, np.ndarray]:
     """Run the experiment; return the raw arrays (see the module docstring and ``save``).
 
     ``steps`` defaults to ``config.steps``; ``config.x0`` and ``config.controller`` are
-    replaced by the paper's states and each of ``controllers``.  ``progress(description,
+    replaced by the paper's states and each of ``controllers``.  ``timed_runs`` (only with
+    ``batched``, default 1) is the number of runs per state repeated on the timed path;
+    without batching every run is timed (T = R).  ``progress(description,
     done, total)`` is called as the work advances.  Shapes, with C controllers, S = 3
     states, R runs, T timed runs, N steps, G horizons: ``states`` (C, S, R, N+1, 6),
     ``controls`` (C, S, R, N, 1), ``iterations``/``status``/``fallback`` (C, S, R, N),
-    ``timed_solve_time`` (C, S, T, N) [s], ``timed_compile_time`` (C, S, T) [s],
-    ``horizon_*`` (G, R).
+    ``timed_solve_time``/``timed_iterations`` (C, S, T, N), ``timed_compile_time`` (C, S, T)
+    [s], with ``batched`` also ``timed_states`` (C, S, T, N+1, 6); ``simulation_time`` (C,)
+    [s]; ``horizon_*`` (G, R).
     """
     steps = config.steps if steps is None else steps
+    if timed_runs is None:
+        timed_runs = 1 if batched else runs
+    elif not batched and timed_runs != runs:
+        raise ConfigError("without batching every run is timed; timed_runs applies to batched runs")
     for name, value, low in (("runs", runs, 1), ("steps", steps, 1), ("timed_runs", timed_runs, 0)):
         if not isinstance(value, int) or value < low:
             raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
@@ -144,7 +156,7 @@ def reproduce(
     states0 = paper_states()
     S, T, N = len(states0), timed_runs, steps
     seeds = config.seed + np.arange(runs)
-    total = len(controllers) * (1 + S * T * N) + len(horizons)
+    total = len(controllers) * ((1 + S * T * N) if batched else S * runs * N) + len(horizons)
     done = 0
 
     def report(description: str, advance: int = 0) -> None:
@@ -155,7 +167,8 @@ def reproduce(
 
     t_start = time.perf_counter()
     per_controller = [
-        _controller_runs(config, name, states0, seeds, N, T, report) for name in controllers
+        _controller_runs(config, name, states0, seeds, N, T, batched, report)
+        for name in controllers
     ]
     raw = {k: np.stack([d[k] for d in per_controller]) for k in per_controller[0]}
     raw.update(_horizon_study(config, horizons, states0[-1], seeds, report))
@@ -172,44 +185,58 @@ def reproduce(
     return raw
 
 
-def _controller_runs(config, name, states0, seeds, N, T, report) -> dict[str, np.ndarray]:
-    """One controller: all runs from all states in one batched call, then the first T
-    runs of each state through the timed path."""
+def _controller_runs(config, name, states0, seeds, N, T, batched, report):
+    """One controller's runs from every state: arrays (S, R, ...).  ``batched``: all runs
+    in one vmap-ed call, then the first T runs of each state again through the timed
+    path; otherwise every run through the timed path (its trajectory is the one timed)."""
     S, R = len(states0), len(seeds)
+    label = LABELS[name]
     cfg = apply_overrides(config, {"controller": name})
     controller, plant = build_controller(cfg), build_plant(cfg)
-    report(f"{LABELS[name]}: compiling and simulating {S * R} runs (batched)")
-    x0s = jnp.asarray(np.repeat(states0, R, axis=0))
-    keys = jax.vmap(jax.random.key)(jnp.asarray(np.tile(seeds, S)))
     t0 = time.perf_counter()
-    batch = jax.block_until_ready(_batched_jit(controller, plant, x0s, keys, N))
-    out = {
-        "batched_time": np.array(time.perf_counter() - t0),
-        "states": np.asarray(batch.states).reshape(S, R, N + 1, -1),
-        "controls": np.asarray(batch.controls).reshape(S, R, N, -1),
-    }
-    for field in ("iterations", "status", "fallback"):
-        out[field] = np.asarray(getattr(batch.info, field)).reshape(S, R, N)
-    report(f"{LABELS[name]}: timing", 1)
-    out["timed_solve_time"] = np.zeros((S, T, N))
-    out["timed_compile_time"] = np.zeros((S, T))
-    out["timed_iterations"] = np.zeros((S, T, N))
-    out["timed_states"] = np.zeros((S, T, N + 1, states0.shape[1]))
+    out: dict[str, np.ndarray] = {}
+    if batched:
+        report(f"{label}: compiling and simulating {S * R} runs (batched)")
+        x0s = jnp.asarray(np.repeat(states0, R, axis=0))
+        keys = jax.vmap(jax.random.key)(jnp.asarray(np.tile(seeds, S)))
+        batch = jax.block_until_ready(_batched_jit(controller, plant, x0s, keys, N))
+        out["states"] = np.asarray(batch.states).reshape(S, R, N + 1, -1)
+        out["controls"] = np.asarray(batch.controls).reshape(S, R, N, -1)
+        for field in ("iterations", "status", "fallback"):
+            out[field] = np.asarray(getattr(batch.info, field)).reshape(S, R, N)
+        report(f"{label}: timing", 1)
+    timed = T if batched else R
+    episodes = [[None] * timed for _ in range(S)]
     for s in range(S):
-        for r in range(T):
-            label = f"{LABELS[name]}: timing run {r + 1}/{T} from {PAPER_STATES[s][1]:g} deg"
-            episode = simulate_timed(
+        for r in range(timed):
+            text = f"{label}: {'timing ' if batched else ''}run {r + 1}/{timed} from "
+            text += f"{PAPER_STATES[s][1]:g} deg"
+            if s == 0 and r == 0:
+                text += " (compiling the step first)"
+            episodes[s][r] = simulate_timed(
                 controller,
                 plant,
                 states0[s],
                 N,
                 jax.random.key(int(seeds[r])),
-                on_step=lambda k, label=label: report(label, 1),
+                on_step=lambda k, text=text: report(text, 1),
             )
-            out["timed_solve_time"][s, r] = episode.solve_time
-            out["timed_compile_time"][s, r] = episode.compile_time
-            out["timed_iterations"][s, r] = np.asarray(episode.info.iterations)
-            out["timed_states"][s, r] = episode.states
+
+    def stack(get) -> np.ndarray:
+        return np.array([[get(e) for e in row] for row in episodes]).reshape(S, timed, -1)
+
+    out["timed_solve_time"] = stack(lambda e: e.solve_time)
+    out["timed_compile_time"] = stack(lambda e: e.compile_time).reshape(S, timed)
+    out["timed_iterations"] = stack(lambda e: e.info.iterations)
+    states = stack(lambda e: e.states).reshape(S, timed, N + 1, -1)
+    if batched:
+        out["timed_states"] = states
+    else:
+        out["states"] = states
+        out["controls"] = stack(lambda e: e.controls).reshape(S, R, N, -1)
+        for field in ("iterations", "status", "fallback"):
+            out[field] = stack(lambda e, f=field: getattr(e.info, f))
+    out["simulation_time"] = np.array(time.perf_counter() - t0)
     return out
 
 
@@ -734,6 +761,8 @@ def _differences(config: Config) -> list[str]:
 
 def _agreement(raw) -> str:
     """How far the timed runs follow the batched runs of the same seeds, per controller."""
+    if "timed_states" not in raw:
+        return "every run went through the timed path, so the trajectories are the timed runs"
     T = raw["timed_states"].shape[2]
     if T == 0:
         return "no timed runs"
@@ -744,12 +773,13 @@ def _agreement(raw) -> str:
         label = LABELS[str(name)]
         if above.size:
             parts.append(
-                f"{label} agree to {AGREEMENT:g} until step {above[0]}, then drift apart "
+                f"{label} timed and batched runs agree to {AGREEMENT:g} until step {above[0]}, "
+                "then drift apart "
                 f"(max |Δx| {np.nanmax(dev):.2g}: a chaotic closed loop amplifies the different "
                 "rounding of batched and single runs)"
             )
         else:
-            parts.append(f"{label} agree to {np.max(dev):.1g} over all steps")
+            parts.append(f"{label} timed and batched runs agree to {np.max(dev):.1g} throughout")
     return "; ".join(parts)
 
 
@@ -767,11 +797,11 @@ def report_markdown(raw, config: Config, t1, conv, claims, figures, gifs) -> str
         f"{'paper typo' if config.model.gravity_typo else 'correct'}; seeds "
         f"{int(raw['seeds'][0])}–{int(raw['seeds'][-1])}.",
         f"- Wall time of the experiment: {float(raw['wall_time_s']):.1f} s (compilation included).",
-        f"- Timed vs batched runs (same seeds): {agreement}.",
-        "- Batched trajectory calls (compile + all runs): "
+        f"- Trajectories: {agreement}.",
+        "- Simulation time per controller (compilation and all runs): "
         + ", ".join(
             f"{LABELS[str(n)]} {t:.1f} s"
-            for n, t in zip(raw["controllers"], raw["batched_time"], strict=True)
+            for n, t in zip(raw["controllers"], raw["simulation_time"], strict=True)
         )
         + ".",
         "- Raw arrays: [raw.npz](raw.npz); resolved config: [config.json](config.json); "
@@ -781,7 +811,7 @@ def report_markdown(raw, config: Config, t1, conv, claims, figures, gifs) -> str
         "",
         table1_markdown(t1),
         "",
-        "Means over the timed runs (1 per initial state unless `--timed-runs`); compile time "
+        f"Means over {t1[0]['timed_episodes']} timed runs per controller; compile time "
         "is the first compilation of the controller step, never part of the per-step figures. "
         "Files: [table1.md](table1.md), [table1.csv](table1.csv).",
         "",
