@@ -26,6 +26,7 @@ from swingup.metrics import steps_to_goal
 from swingup.problem import Problem
 from swingup.sim import simulate
 from swingup.solvers.ddp import DDPSettings
+from swingup.solvers.lqr_terminal import lqr_at_target
 from swingup.solvers.mppi import MPPISettings
 from swingup.systems import Discretization
 
@@ -65,16 +66,31 @@ problem = Problem(model, cost, horizon=horizon, u_max=20.0)
 hanging = jnp.array([0.0, 0.0, jnp.pi, 0.0])
 
 # %% [markdown]
-# The same two controllers as for the double pendulum.  The closed loop runs as one
-# compiled `lax.scan`.
+# The same two controllers as for the double pendulum, the closed loop as one compiled
+# `lax.scan`.  MPPI follows the `default` preset's recipe: a short horizon (0.75 s) whose
+# terminal cost is the value `dx^T P dx` of the LQR at upright (computed from the model's
+# linearisation and the cost's Hessian, again by JAX), and that LQR taking over near the
+# top (`dx^T P dx < 200`).  Without them MPPI swings the pole up but does not hold it.
 
 # %%
+lqr = lqr_at_target(Problem(model, cost, horizon=15, u_max=20.0))
+mppi_settings = MPPISettings(
+    samples=32 if QUICK else 256,
+    iterations=2,
+    sigma=10.0,
+    temperature=1.0,
+    keep_nominal=True,
+    noise_smoothing=0.5,
+    cost_terminal_weight=0.0,
+    value_weight=1.0,
+    value_matrix=lqr.P,
+    handover=True,
+    handover_level=200.0,
+    lqr_gain=lqr.K,
+)
 controllers = {
     "ddp": DDPController(problem, DDPSettings(max_iterations=20)),
-    "mppi": MPPIController(
-        problem,
-        MPPISettings(samples=32 if QUICK else 256, iterations=2, sigma=10.0, temperature=1.0),
-    ),
+    "mppi": MPPIController(Problem(model, cost, horizon=15, u_max=20.0), mppi_settings),
 }
 for name, controller in controllers.items():
     run = jax.jit(lambda x0, key, c=controller: simulate(c, plant, x0, steps, key))
