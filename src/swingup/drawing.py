@@ -125,27 +125,9 @@ class PendulumArtist:
             zorder=6,
         )
         ax.add_patch(self.arrow)
-        self.force_text = ax.text(
-            0.98,
-            0.97,
-            "",
-            transform=ax.transAxes,
-            ha="right",
-            va="top",
-            fontsize=10,
-            family="monospace",
-            color=_FORCE_COLOR,
-        )
-        self.time_text = ax.text(
-            0.02,
-            0.97,
-            "",
-            transform=ax.transAxes,
-            ha="left",
-            va="top",
-            fontsize=10,
-            family="monospace",
-        )
+        corner = dict(transform=ax.transAxes, va="top", fontsize=10, family="monospace")
+        self.force_text = ax.text(0.98, 0.97, "", ha="right", color=_FORCE_COLOR, **corner)
+        self.time_text = ax.text(0.02, 0.97, "", ha="left", **corner)
 
     def update(self, x, u=None, t=None) -> list:
         """Move the drawing to state ``x`` (6,) = [p, pd, th1, th1d, th2, th2d] (absolute
