@@ -416,6 +416,39 @@ def test_paper_preset_mppi_is_the_papers():
     assert np.isinf(float(ctrl.problem.bound[0]))
 
 
+def test_default_preset_builds_the_lqr_assisted_mppi():
+    config = apply_overrides(get_preset("default"), {"controller": "mppi"})
+    ctrl = build_controller(config)
+    s = ctrl.settings
+    assert s.handover and s.energy_shaping and s.keep_nominal
+    assert s.value_matrix.shape == (6, 6) and s.lqr_gain.shape == (1, 6)
+    assert np.all(np.linalg.eigvalsh(np.asarray(s.value_matrix)) > 0)
+    assert ctrl.problem.horizon == config.mppi.horizon
+    assert ctrl.problem.dynamics.substeps == 1 and s.error_limit is None
+    np.testing.assert_array_equal(s.region_limit[:2], [0.2, 0.3])
+    substeps = apply_overrides(config, {"mppi.model_substeps": 3})
+    assert build_controller(substeps).problem.dynamics.substeps == 3
+
+
+@pytest.mark.parametrize(
+    "override",
+    [
+        {"mppi.energy_weight": -1.0},
+        {"mppi.handover_level": -1.0},
+        {"mppi.sigma_decay": 0.0},
+        {"mppi.region_limit": "0,1,1,1,1,1"},
+        {"mppi.error_limit": "1,1,-1,1,1,1"},
+        {"mppi.model_substeps": -1},
+    ],
+)
+def test_bad_mppi_settings_are_config_errors(override):
+    from swingup import ConfigError
+
+    config = apply_overrides(get_preset("default"), {"controller": "mppi", **override})
+    with pytest.raises(ConfigError):
+        build_controller(config)
+
+
 # ---- slow: the default preset swings up and holds ------------------------------------------
 
 

@@ -108,8 +108,12 @@ class MPPIConfig:
     handover_level``, at the current state and inside the sampled rollouts.  The LQR is
     computed from the model's linearisation and the cost's Hessian at the target, unless
     ``lqr_Q`` (all zero: from the cost) or ``lqr_R`` (0: from the cost) replace them.
-    Value and LQR see the error to the target clipped to ``+-error_limit`` (inf: none).
+    Value and LQR see the error to the target clipped to ``+-error_limit`` (inf: none);
+    the region test alone clips it to ``+-region_limit`` (inf: none), for directions in
+    which the LQR tolerates large errors (a displaced or moving cart).
     ``energy_weight`` > 0 adds ``energy_weight * (E(x) - E(x*))^2`` to MPPI's running cost.
+    ``model_substeps`` > 0 gives MPPI's internal model its own number of integrator
+    substeps (0 = the model's).
     """
 
     samples: int = 100
@@ -130,6 +134,8 @@ class MPPIConfig:
     lqr_Q: list[float] = field(default_factory=lambda: [0.0] * 6)
     lqr_R: float = 0.0
     error_limit: list[float] = field(default_factory=lambda: [math.inf] * 6)
+    region_limit: list[float] = field(default_factory=lambda: [math.inf] * 6)
+    model_substeps: int = 0
 
 
 @dataclass

@@ -89,6 +89,7 @@ def build_controller(config: Config) -> DDPController | MPPIController:
     """DDP (second order), iLQR (Gauss-Newton) or MPPI inside receding-horizon MPC."""
     validate(config)
     if config.controller == "mppi":
+        import dataclasses
         import math
 
         from swingup.errors import ConfigError
@@ -96,24 +97,33 @@ def build_controller(config: Config) -> DDPController | MPPIController:
 
         s = config.mppi
         problem = build_problem(config, s.horizon or None)
+        if s.model_substeps < 0:
+            raise ConfigError(f"mppi.model_substeps must be >= 0, got {s.model_substeps}")
+        if s.model_substeps:
+            dynamics = dataclasses.replace(problem.dynamics, substeps=s.model_substeps)
+            problem = dataclasses.replace(problem, dynamics=dynamics)
         names = ("control_cost", "cost_terminal_weight", "value_weight", "handover_level")
         for name in (*names, "energy_weight"):
             if not getattr(s, name) >= 0.0:
                 raise ConfigError(f"mppi.{name} must be >= 0, got {getattr(s, name)}")
         if s.sigma_decay <= 0.0:
             raise ConfigError(f"mppi.sigma_decay must be positive, got {s.sigma_decay}")
-        if len(s.error_limit) != problem.state_dim or not all(v > 0 for v in s.error_limit):
-            raise ConfigError(f"mppi.error_limit needs {problem.state_dim} positive numbers")
+        for name in ("error_limit", "region_limit"):
+            limit = getattr(s, name)
+            if len(limit) != problem.state_dim or not all(v > 0 for v in limit):
+                raise ConfigError(f"mppi.{name} needs {problem.state_dim} positive numbers")
         if s.energy_weight > 0.0 and not hasattr(
             getattr(problem.dynamics, "system", None), "energy"
         ):
             raise ConfigError("mppi.energy_weight needs a model with an energy(x) method")
-        gain = value_matrix = error_limit = None
+        gain = value_matrix = error_limit = region_limit = None
         if s.handover or s.value_weight > 0.0:
             lqr = configured_lqr(problem, s.lqr_Q, s.lqr_R)
             gain, value_matrix = lqr.K, lqr.P
             if not all(math.isinf(v) for v in s.error_limit):
                 error_limit = jnp.asarray(s.error_limit, dtype=float)
+            if not all(math.isinf(v) for v in s.region_limit):
+                region_limit = jnp.asarray(s.region_limit, dtype=float)
         settings = MPPISettings(
             samples=s.samples,
             iterations=s.iterations,
@@ -133,6 +143,7 @@ def build_controller(config: Config) -> DDPController | MPPIController:
             value_matrix=value_matrix,
             lqr_gain=gain,
             error_limit=error_limit,
+            region_limit=region_limit,
         )
         return _observed(config, MPPIController(problem, settings))
     settings = ddp_settings(config, second_order=config.controller == "ddp")

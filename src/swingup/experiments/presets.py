@@ -65,8 +65,15 @@ def default() -> Config:
       shaping term 1000 (E - E*)^2 to guide the swing; 256 time-correlated samples
       (beta = 0.8), sigma = 8 N shrinking by half over 3 refinements, the nominal always a
       sample, temperature relative to the spread of sample costs; the LQR takes over
-      inside its region (dx^T P dx < 500) and hands back to MPPI when the error grows; the
-      value sees the cart error clipped to +-0.4 m so a far cart does not swamp it.
+      inside its region and hands back to MPPI when the error grows.  The region is
+      dx_r^T P dx_r < 500 with dx_r the error whose cart position and speed are clipped
+      to 0.2 m and 0.3 m/s: the LQR tolerates large cart errors, but the quadratic level
+      would otherwise keep it from taking over, and MPPI's short horizon brings a far cart
+      back badly.  MPPI's own model takes one RK4 step per 50 ms (over 0.75 s that is
+      accurate enough, and it halves the rollouts, which are all of MPPI's cost).
+      Measured on the sweep's first 60 random starts: 59/60 successes against 55/60 with
+      the earlier choice (value and LQR seeing the cart error clipped to 0.4 m, 2 substeps);
+      benchmarks/ROBUSTNESS.md.
     """
     return Config(
         preset="default",
@@ -98,7 +105,8 @@ def default() -> Config:
             handover=True,
             handover_level=500.0,
             energy_weight=1000.0,
-            error_limit=[0.4, 0.4, math.inf, math.inf, math.inf, math.inf],
+            region_limit=[0.2, 0.3, math.inf, math.inf, math.inf, math.inf],
+            model_substeps=1,
         ),
     )
 
