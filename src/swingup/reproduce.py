@@ -20,9 +20,10 @@ from a state is exactly ``swingup run --controller C --x0 ... --seed <seed + r>`
   ``timed_runs`` runs of each state are repeated through the timed path (the report says
   how far they agree).  Under ``vmap`` a solver's while-loop runs until its slowest lane
   stops and the batched program is a second compilation, so on a 2-core CPU batching was
-  the slower choice (measured: paper preset, DDP 21.7 s batched vs ~11 s of compile and
-  ~6 s of runs timed; default preset, DDP 223 s batched); it pays where many cores or an
-  accelerator run the lanes in parallel.
+  the slower choice (measured on the shared machine, whole command: paper preset 170 s
+  batched vs 137 s timed; default preset 9 min 42 s vs 4 min 31 s, of which DDP 223 s
+  batched vs 116 s timed); it pays where many cores or an accelerator run the lanes in
+  parallel.
 - Horizon study (the paper's claim that long horizons make DDP's backward pass
   ill-conditioned): one open-loop full-DDP solve from hanging per run and horizon in
   ``horizons``, from the random initial controls of Algorithm 1.
