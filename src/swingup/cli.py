@@ -4,6 +4,7 @@
     swingup run --preset paper --controller mppi --steps 100
     swingup run --x0=-0.1,0,3.1,0,3.1,0 --set ddp.max_iterations=10 --out runs/try
     swingup plan --preset bogdanov --horizon 80
+    swingup sweep -c ddp,mppi --episodes 200 --mismatch 0,0.2 --out runs/sweep   # resumable
     swingup presets                               # list; `swingup presets paper` prints one
     swingup show-config --preset paper --set horizon=20 --format json
 
@@ -300,6 +301,8 @@ def _enable_compilation_cache() -> None:
     try:
         Path(path).mkdir(parents=True, exist_ok=True)
         jax.config.update("jax_compilation_cache_dir", path)
+        # also the small programs (initial plan, plant step): each costs a compile otherwise
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     except (OSError, ValueError):
         pass  # no cache: only slower
 
