@@ -209,7 +209,7 @@ def backward_pass(
         Q_uu_reg = Q_uu + reg.mu1 * mm(f_u.T, f_u) + reg.mu2 * eye_m
         Q_ux_reg = Q_ux + reg.mu1 * mm(f_u.T, f_x)
         if second_order:
-            T = tensor_weight * jnp.einsum("i,ijk->jk", V_x, f_zz)
+            T = tensor_weight * jnp.sum(V_x[:, None, None] * f_zz, axis=0)  # fused, no dot
             Q_xx = Q_xx + T[:n, :n]
             Q_uu = Q_uu + T[n:, n:]
             Q_ux = Q_ux + T[n:, :n]
