@@ -61,6 +61,7 @@ CASES = [
     ("shape", "toml", "wrong shape", "plant.measurement_noise needs 6"),
     ("shape", "api", lambda: _api_simulate(jnp.zeros(4)), "x0 must have shape (6,)"),
     ("shape", "api", lambda: apply_overrides(_default(), {"plant.scale": [1, 1]}), "needs 5"),
+    ("shape", "api", lambda: _noise_shape(jnp.ones(4)), "measurement_noise must be a scalar"),
     # NaN / inf
     ("nan/inf", "cli", ["sweep", "--noise", "0,nan"], "finite"),
     ("nan/inf", "cli", ["run", "--set", "model.m0=inf"], "model.m0 must be a finite"),
@@ -125,6 +126,12 @@ CASES = [
         "cannot write to output",
     ),
 ]
+
+
+def _noise_shape(sigma):
+    config = apply_overrides(_default(), {"controller": "ilqr"})
+    plant = Plant(build_plant(config).dynamics, measurement_noise=sigma)
+    return simulate(build_controller(config), plant, jnp.zeros(6), 5, jax.random.key(0))
 
 
 def _scaled(factor):

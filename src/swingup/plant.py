@@ -97,6 +97,13 @@ class Plant:
         return self.dynamics.control_dim
 
     def init(self, key: jax.Array) -> PlantState:
+        """The plant's state at step 0; checks that the noise matches the state's shape."""
+        shape = jnp.shape(self.measurement_noise)
+        if shape not in ((), (self.state_dim,)):
+            raise ConfigError(
+                f"Plant measurement_noise must be a scalar or have shape ({self.state_dim},), "
+                f"got {shape}"
+            )
         return PlantState(key, jnp.asarray(0, dtype=jnp.int32))
 
     def _normal(self, state: PlantState, stream: int, shape) -> jax.Array:
