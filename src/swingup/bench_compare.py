@@ -47,6 +47,7 @@ import numpy as np
 
 from swingup.problem import Problem
 from swingup.systems import CartDoublePendulum, Discretization
+from swingup.systems.cart_double_pendulum import _solve_sym3
 
 PAPER_Q = (50.0, 200.0, 1000.0, 130.0, 1000.0, 130.0)  # on (p, p_dot, th1, th1_dot, th2, th2_dot)
 PAPER_R = 0.3
@@ -305,15 +306,7 @@ def _torch_pendulum(torch, dtype):
         r0 = f + d2 * s1 * w1 + d3 * s2 * w2
         r1 = f1 * s1 - d5 * s12 * w2
         r2 = f2 * s2 + d5 * s12 * w1
-        a, b, c, d, e, ff = d1, d2 * c1, d3 * c2, d4, d5 * c12, d6
-        A00, A01, A02 = d * ff - e * e, c * e - b * ff, b * e - c * d
-        A11, A12, A22 = a * ff - c * c, b * c - a * e, a * d - b * b
-        det = a * A00 + b * A01 + c * A02
-        acc = [
-            (A00 * r0 + A01 * r1 + A02 * r2) / det,
-            (A01 * r0 + A11 * r1 + A12 * r2) / det,
-            (A02 * r0 + A12 * r1 + A22 * r2) / det,
-        ]
+        acc = _solve_sym3(d1, d2 * c1, d3 * c2, d4, d5 * c12, d6, r0, r1, r2)  # plain arithmetic
         v = [pd + DT * acc[0], th1d + DT * acc[1], th2d + DT * acc[2]]
         return torch.stack([p + DT * v[0], v[0], th1 + DT * v[1], v[1], th2 + DT * v[2], v[2]], -1)
 
