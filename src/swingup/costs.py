@@ -25,9 +25,13 @@ import jax.numpy as jnp
 
 
 def wrap_angle(a: jax.Array) -> jax.Array:
-    """Wrap angles to [-pi, pi)."""
-    w = (a + jnp.pi) % (2.0 * jnp.pi) - jnp.pi
-    return jnp.where(w >= jnp.pi, w - 2.0 * jnp.pi, w)  # (a + pi) % 2pi may round up to 2pi
+    """Wrap angles to [-pi, pi): a - 2 pi floor((a + pi) / 2 pi).
+
+    By ``floor`` rather than ``%``: XLA:CPU's floating remainder is a scalar library call
+    per element (about 50x slower here), and MPPI wraps two angles per sample and step."""
+    w = a - 2.0 * jnp.pi * jnp.floor((a + jnp.pi) / (2.0 * jnp.pi))
+    w = jnp.where(w >= jnp.pi, w - 2.0 * jnp.pi, w)  # the quotient may round across an integer
+    return jnp.where(w < -jnp.pi, w + 2.0 * jnp.pi, w)
 
 
 def state_error(x: jax.Array, target: jax.Array, angle_indices: tuple[int, ...]) -> jax.Array:
