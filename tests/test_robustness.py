@@ -357,3 +357,34 @@ def test_observer_passes_a_perfect_measurement_and_filters_noise():
     assert float(jnp.std(filtered.states[100:, 1])) < 0.85 * float(jnp.std(raw.states[100:, 1]))
     with pytest.raises(ConfigError, match="observer gain"):
         Observed(ctrl, 0.0)
+
+
+def test_kalman_observer_is_exact_without_noise_and_reaches_the_riccati_covariance():
+    import scipy.linalg
+
+    from swingup.control import KalmanObserved
+
+    ctrl = ModelFeedback(jnp.array([2.0, 3.0]), Problem(Mass(), None, 1))
+    x0, key = jnp.array([1.0, 0.0]), jax.random.key(0)
+    sigma, process = np.array([0.05, 0.05]), np.array([1e-3, 2e-3])
+    kalman = KalmanObserved(ctrl, jnp.asarray(sigma), jnp.asarray(process))
+    run = jax.jit(simulate, static_argnums=3)
+    clean = run(ctrl, Mass(), x0, 40, key)
+    np.testing.assert_allclose(run(kalman, Mass(), x0, 40, key).states, clean.states, atol=1e-12)
+    # the filter's covariance converges to the fixed point of the discrete Riccati equation
+    step, state = jax.jit(kalman.step), kalman.init(x0, key)
+    for _ in range(400):
+        _, state, _ = step(x0, state)
+    V, W = np.diag(sigma**2), np.diag(process**2)
+    predicted = scipy.linalg.solve_discrete_are(np.asarray(A_DI).T, np.eye(2), W, V)
+    posterior = predicted - predicted @ np.linalg.solve(predicted + V, predicted)
+    np.testing.assert_allclose(state.covariance, posterior, rtol=1e-8)
+    # and it filters: the sensor noise reaching the force drops far more than 2x
+    noisy = Plant(Mass(), measurement_noise=jnp.asarray(sigma))
+    raw = run(ctrl, noisy, x0, 2000, key)
+    filtered = run(kalman, noisy, x0, 2000, key)
+    assert float(jnp.std(filtered.controls[100:])) < 0.3 * float(jnp.std(raw.controls[100:]))
+    with pytest.raises(ConfigError, match="measurement_noise must be > 0"):
+        KalmanObserved(ctrl, jnp.array([0.05, 0.0]), jnp.asarray(process))
+    with pytest.raises(ConfigError, match="needs 2 values"):
+        KalmanObserved(ctrl, jnp.array([0.05]), jnp.asarray(process))

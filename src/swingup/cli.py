@@ -717,7 +717,7 @@ def sweep(
         for item in vary or []:
             key, value = parse_assignment(item)
             separator = ";" if ";" in value else ","  # ';' between list values
-            factors[key] = [v.strip() for v in value.split(separator)]
+            factors[key] = [v.strip() for v in value.split(separator) if v.strip()]
         spec = SweepSpec(
             base=cfg.to_dict(),
             factors=factors,

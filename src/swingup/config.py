@@ -153,6 +153,11 @@ class Config:
     #: state estimate the controller acts on: x_hat = x_pred + observer_gain (y - x_pred)
     #: with x_pred the model's prediction (``swingup.control.Observed``); 1 = raw measurement
     observer_gain: float = 1.0
+    #: an extended Kalman filter instead (``swingup.control.KalmanObserved``) when
+    #: ``observer_noise`` (the sensor's noise std per state) is > 0: it trusts the model as
+    #: much as ``observer_process_noise`` (std of the model's error per step) allows
+    observer_noise: list[float] = field(default_factory=lambda: [0.0] * 6)
+    observer_process_noise: list[float] = field(default_factory=lambda: [1e-3] * 6)
     model: ModelConfig = field(default_factory=ModelConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     cost: CostConfig = field(default_factory=CostConfig)
@@ -309,11 +314,24 @@ def validate(config: Config) -> Config:
         raise ConfigError("mppi.noise_smoothing must be in [0, 1)")
     if not 0.0 < config.observer_gain <= 1.0:
         raise ConfigError(f"observer_gain must be in (0, 1], got {config.observer_gain}")
+    _validate_kalman(config)
     _validate_plant(config.plant)
     if config.plant.engine not in PLANT_ENGINES:
         engines = ", ".join(PLANT_ENGINES)
         raise ConfigError(f"unknown plant.engine {config.plant.engine!r}; choose one of {engines}")
     return config
+
+
+def _validate_kalman(config: Config) -> None:
+    noise, process = config.observer_noise, config.observer_process_noise
+    for name, values in (("observer_noise", noise), ("observer_process_noise", process)):
+        if len(values) != 6 or not all(math.isfinite(v) and v >= 0 for v in values):
+            raise ConfigError(f"{name} needs 6 finite numbers >= 0, got {values}")
+    if any(v > 0 for v in noise):
+        if not all(v > 0 for v in noise):
+            raise ConfigError("observer_noise must be > 0 for every state (or all 0: no filter)")
+        if config.observer_gain != 1.0:
+            raise ConfigError("choose one observer: observer_gain < 1 or observer_noise > 0")
 
 
 def _validate_plant(p: PlantConfig) -> None:

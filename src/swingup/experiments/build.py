@@ -5,7 +5,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from swingup.config import Config, validate
-from swingup.control import DDPController, MPPIController, Observed
+from swingup.control import DDPController, KalmanObserved, MPPIController, Observed
 from swingup.costs import TrackingCost
 from swingup.plant import Friction, Plant, serial_chain_damping
 from swingup.problem import Problem
@@ -156,5 +156,10 @@ def build_controller(config: Config) -> DDPController | MPPIController:
 
 
 def _observed(config: Config, controller):
-    """The controller behind the state observer when ``observer_gain`` < 1."""
+    """The controller behind the state observer: an extended Kalman filter when
+    ``observer_noise`` > 0, a fixed-gain one when ``observer_gain`` < 1, else none."""
+    if any(v > 0 for v in config.observer_noise):
+        noise = jnp.asarray(config.observer_noise, dtype=float)
+        process = jnp.asarray(config.observer_process_noise, dtype=float)
+        return KalmanObserved(controller, noise, process)
     return controller if config.observer_gain == 1.0 else Observed(controller, config.observer_gain)
