@@ -41,6 +41,7 @@ TOML_TEXT = {
     "malformed": "[plant\nu_max = ",
     "string for int": 'steps = "many"\n',
     "observer gain": "observer_gain = 0.0\n",
+    "kalman noise": "observer_noise = [0.01, 0.01, 0.0, 0.01, 0.01, 0.01]\n",
 }
 
 
@@ -91,6 +92,8 @@ CASES = [
     ("u_max", "toml", "negative u_max", "plant.u_max must be positive"),
     ("u_max", "api", lambda: Plant(None, u_max=0.0), "u_max must be positive"),
     ("observer", "toml", "observer gain", "observer_gain must be in (0, 1]"),
+    ("observer", "toml", "kalman noise", "observer_noise must be > 0 for every state"),
+    ("observer", "cli", ["sweep", "--set", "observer_process_noise=1,1"], "needs 6"),
     # sweep sizes
     ("episodes", "cli", ["sweep", "--episodes", "0"], "--episodes must be a positive"),
     ("chunk", "cli", ["sweep", "--chunk-size", "-2"], "--chunk-size must be a positive"),
