@@ -94,6 +94,8 @@ CASES = [
     ("observer", "toml", "observer gain", "observer_gain must be in (0, 1]"),
     ("observer", "toml", "kalman noise", "observer_noise must be > 0 for every state"),
     ("observer", "cli", ["sweep", "--set", "observer_process_noise=1,1"], "needs 6"),
+    ("observer", "cli", ["sweep", "--set", "observer_parameters=m0,mass"], "cannot estimate"),
+    ("observer", "cli", ["run", "--set", "observer_parameters=L1"], "set observer_noise > 0"),
     # sweep sizes
     ("episodes", "cli", ["sweep", "--episodes", "0"], "--episodes must be a positive"),
     ("chunk", "cli", ["sweep", "--chunk-size", "-2"], "--chunk-size must be a positive"),

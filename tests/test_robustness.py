@@ -388,3 +388,40 @@ def test_kalman_observer_is_exact_without_noise_and_reaches_the_riccati_covarian
         KalmanObserved(ctrl, jnp.array([0.05, 0.0]), jnp.asarray(process))
     with pytest.raises(ConfigError, match="needs 2 values"):
         KalmanObserved(ctrl, jnp.array([0.05]), jnp.asarray(process))
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Exciter:
+    """Open-loop excitation u_k = 3 sin(0.7 k) N; carries a model for the observer."""
+
+    problem: Problem
+
+    def init(self, x0, key):
+        return jnp.asarray(0)
+
+    def step(self, x, k):
+        info = StepInfo(jnp.nan, jnp.asarray(0), jnp.asarray(Status.CONVERGED), False, jnp.nan)
+        return 3.0 * jnp.sin(0.7 * k) * jnp.ones(1), k + 1, info
+
+
+def test_kalman_observer_identifies_mismatched_parameters():
+    from swingup.control import KalmanObserved
+
+    model = Discretization(CartDoublePendulum(), 0.05, "rk4", 2)
+    plant = Discretization(CartDoublePendulum(m0=1.3, L1=0.6), 0.05, "rk4", 2)
+    kalman = KalmanObserved(
+        Exciter(Problem(model, None, 1)),
+        jnp.full(6, 1e-4),
+        jnp.full(6, 1e-4),
+        parameters=("m0", "L1"),
+    )
+    step, plant_step = jax.jit(kalman.step), jax.jit(plant.step)
+    x = jnp.array([0.0, 0.0, 2.5, 0.0, 3.0, 0.0])
+    state = kalman.init(x, jax.random.key(0))
+    for _ in range(150):
+        u, state, _ = step(x, state)
+        x = plant_step(x, u)
+    np.testing.assert_allclose(jnp.exp(state.parameters), [1.3, 1.2], rtol=0.02)
+    with pytest.raises(ConfigError, match="cannot estimate parameter 'mass'"):
+        KalmanObserved(kalman.controller, jnp.ones(6), jnp.ones(6), parameters=("mass",))

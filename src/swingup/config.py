@@ -21,6 +21,7 @@ CONTROLLERS = ("ddp", "ilqr", "mppi")
 INTEGRATOR_NAMES = ("euler", "semi_implicit_euler", "rk4")
 PLANT_ENGINES = ("swingup", "mujoco", "mujoco-gym")
 HANGING = (0.0, 0.0, math.pi, 0.0, math.pi, 0.0)
+ESTIMABLE_PARAMETERS = ("m0", "m1", "m2", "L1", "L2", "g")
 
 
 @dataclass
@@ -158,6 +159,11 @@ class Config:
     #: much as ``observer_process_noise`` (std of the model's error per step) allows
     observer_noise: list[float] = field(default_factory=lambda: [0.0] * 6)
     observer_process_noise: list[float] = field(default_factory=lambda: [1e-3] * 6)
+    #: model parameters the Kalman filter also estimates, comma-separated names from m0,
+    #: m1, m2, L1, L2, g (e.g. "m0,L1"), as log-scale factors with prior std
+    #: ``observer_parameter_prior``; the controller then plans with the estimated model
+    observer_parameters: str = ""
+    observer_parameter_prior: float = 0.2
     model: ModelConfig = field(default_factory=ModelConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     cost: CostConfig = field(default_factory=CostConfig)
@@ -322,6 +328,11 @@ def validate(config: Config) -> Config:
     return config
 
 
+def estimated_parameters(config: Config) -> tuple[str, ...]:
+    """The names in ``observer_parameters`` ("m0,L1" -> ("m0", "L1"))."""
+    return tuple(n.strip() for n in config.observer_parameters.split(",") if n.strip())
+
+
 def _validate_kalman(config: Config) -> None:
     noise, process = config.observer_noise, config.observer_process_noise
     for name, values in (("observer_noise", noise), ("observer_process_noise", process)):
@@ -332,6 +343,14 @@ def _validate_kalman(config: Config) -> None:
             raise ConfigError("observer_noise must be > 0 for every state (or all 0: no filter)")
         if config.observer_gain != 1.0:
             raise ConfigError("choose one observer: observer_gain < 1 or observer_noise > 0")
+    unknown = [n for n in estimated_parameters(config) if n not in ESTIMABLE_PARAMETERS]
+    if unknown:
+        choices = ", ".join(ESTIMABLE_PARAMETERS)
+        raise ConfigError(f"cannot estimate {unknown}; observer_parameters are from {choices}")
+    if config.observer_parameters and not any(v > 0 for v in noise):
+        raise ConfigError("observer_parameters needs the Kalman filter: set observer_noise > 0")
+    if not (math.isfinite(config.observer_parameter_prior) and config.observer_parameter_prior > 0):
+        raise ConfigError("observer_parameter_prior must be a positive finite number")
 
 
 def _validate_plant(p: PlantConfig) -> None:

@@ -8,12 +8,16 @@ Both observers wrap any controller (``init``/``step``) and use the controller's 
   the largest eigenvalue of the model's Jacobian A is below one: at the top of the paper's
   pendulum (fast pole ~10 rad/s, dt 0.05 s, |eig| ~1.65) that needs ``g > 0.4``.
 - ``KalmanObserved``: an extended Kalman filter, which chooses the gain from the
-  linearisation at every step and has no such limit.
+  linearisation at every step and has no such limit.  Optionally it also estimates
+  physical parameters of the model (``parameters``, e.g. ``("m0", "L1")``) as log-scale
+  factors on the controller's nominal values, and the controller then plans with the
+  estimated model (adaptive MPC).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import jax
@@ -25,29 +29,52 @@ from swingup.problem import Problem
 
 class ObserverState(NamedTuple):
     """The wrapped controller's state, the current estimate and the last control;
-    ``covariance`` is the estimate's error covariance (a Kalman filter's, else unused)."""
+    ``covariance`` is the estimate's error covariance (a Kalman filter's, else unused),
+    ``parameters`` the estimated log-scale factors (p,) (empty unless estimated)."""
 
     inner: object
     x_hat: jax.Array  # (n,)
     u_prev: jax.Array  # (m,)
     fresh: jax.Array  # () True until the first measurement has arrived
-    covariance: jax.Array  # (n, n)
+    covariance: jax.Array  # (n + p, n + p)
+    parameters: jax.Array  # (p,)
 
 
 def _observer_init(controller, x0: jax.Array, key: jax.Array, covariance) -> ObserverState:
     m = controller.problem.control_dim
     x0 = jnp.asarray(x0, dtype=float)
-    return ObserverState(controller.init(x0, key), x0, jnp.zeros(m), jnp.array(True), covariance)
+    p = covariance.shape[0] - x0.shape[0]
+    return ObserverState(
+        controller.init(x0, key), x0, jnp.zeros(m), jnp.array(True), covariance, jnp.zeros(p)
+    )
 
 
-def _act(controller, y, state: ObserverState, x_hat, covariance):
-    """Fall back to the measurement at the first step or when the estimate is not
-    finite, then let the controller act on the estimate."""
-    bad = state.fresh | ~jnp.all(jnp.isfinite(x_hat)) | ~jnp.all(jnp.isfinite(covariance))
+def _act(controller, y, state: ObserverState, x_hat, covariance, parameters=None):
+    """Fall back to the measurement (and the previous parameters) at the first step or
+    when the estimate is not finite, then let the controller act on the estimate."""
+    parameters = state.parameters if parameters is None else parameters
+    finite = jnp.all(jnp.isfinite(x_hat)) & jnp.all(jnp.isfinite(covariance))
+    bad = state.fresh | ~(finite & jnp.all(jnp.isfinite(parameters)))
     x_hat = jnp.where(bad, y, x_hat)
     covariance = jnp.where(bad, state.covariance, covariance)
+    parameters = jnp.where(bad, state.parameters, parameters)
     u, inner, info = controller.step(x_hat, state.inner)
-    return u, ObserverState(inner, x_hat, u, jnp.array(False), covariance), info
+    return u, ObserverState(inner, x_hat, u, jnp.array(False), covariance, parameters), info
+
+
+def with_parameters(controller, names: tuple[str, ...], log_scales: jax.Array):
+    """``controller`` whose model (``controller.problem.dynamics.system``) has each named
+    parameter multiplied by ``exp(log_scale)``."""
+    if not names:
+        return controller
+    dynamics = controller.problem.dynamics
+    system = dynamics.system
+    scaled = {n: getattr(system, n) * jnp.exp(s) for n, s in zip(names, log_scales, strict=True)}
+    system = dataclasses.replace(system, **scaled)
+    problem = dataclasses.replace(
+        controller.problem, dynamics=dataclasses.replace(dynamics, system=system)
+    )
+    return dataclasses.replace(controller, problem=problem)
 
 
 @jax.tree_util.register_dataclass
@@ -93,54 +120,81 @@ class KalmanObserved:
 
     With ``V = diag(measurement_noise^2)`` (the sensor's noise, per state) and
     ``W = diag(process_noise^2)`` (what the model gets wrong per step: mismatch, force
-    disturbances), at every step
+    disturbances), at every step, on the state z (x, and the log-scale factors theta of the
+    estimated ``parameters`` when there are any, modelled as a random walk of std
+    ``parameter_noise`` per step, started at 0 with std ``parameter_prior``):
 
-        x_pred = F(x_hat, u_prev),  A = dF/dx (x_hat, u_prev)
+        z_pred = F(z, u_prev),  A = dF/dz (z, u_prev),  H = [I 0]   (x is measured)
         P_pred = A P A^T + W
-        K = P_pred (P_pred + V)^-1
-        x_hat = x_pred + K (y - x_pred)
-        P = (I - K) P_pred (I - K)^T + K V K^T          (Joseph form: stays symmetric PSD)
+        K = P_pred H^T (H P_pred H^T + V)^-1
+        z = z_pred + K (y - H z_pred)
+        P = (I - K H) P_pred (I - K H)^T + K V K^T      (Joseph form: stays symmetric PSD)
 
-    starting from ``x_hat_0 = y_0``, ``P_0 = V``.  Angles are absolute (not wrapped), so the
-    innovation ``y - x_pred`` needs no wrapping.
+    starting from ``x_hat_0 = y_0``, ``P_0 = diag(V, parameter_prior^2)``; theta is kept
+    within ``+-parameter_limit``.  The controller acts on ``x_hat`` with its model's
+    parameters scaled by ``exp(theta)`` (``with_parameters``).  Angles are absolute (not
+    wrapped), so the innovation ``y - x_pred`` needs no wrapping.
     """
 
     controller: object
     measurement_noise: jax.Array  # (n,) std of the sensor noise, > 0
     process_noise: jax.Array  # (n,) std of the per-step model error, >= 0
+    parameters: tuple[str, ...] = field(default=(), metadata=dict(static=True))
+    parameter_prior: float = 0.2
+    parameter_noise: float = 1e-3
+    parameter_limit: float = 0.7
 
     def __post_init__(self) -> None:
+        n = self.problem.state_dim
         for name in ("measurement_noise", "process_noise"):
             value = getattr(self, name)
             if isinstance(value, jax.core.Tracer) or not hasattr(value, "shape"):
                 continue
-            n = self.problem.state_dim
             if value.shape != (n,):
                 raise ConfigError(f"Kalman {name} needs {n} values, got shape {value.shape}")
             if not bool(jnp.all(jnp.isfinite(value))):
                 raise ConfigError(f"Kalman {name} must be finite")
-        if hasattr(self.measurement_noise, "shape") and not isinstance(
-            self.measurement_noise, jax.core.Tracer
-        ):
-            if not bool(jnp.all(self.measurement_noise > 0)):
+        noise = self.measurement_noise
+        if hasattr(noise, "shape") and not isinstance(noise, jax.core.Tracer):
+            if not bool(jnp.all(noise > 0)):
                 raise ConfigError("Kalman measurement_noise must be > 0 for every state")
+        system = getattr(self.problem.dynamics, "system", None)
+        for name in self.parameters:
+            if not isinstance(getattr(system, name, None), float | int | jax.Array):
+                raise ConfigError(
+                    f"cannot estimate parameter {name!r}: the model has no such number"
+                )
 
     @property
     def problem(self) -> Problem:
         return self.controller.problem
 
     def init(self, x0: jax.Array, key: jax.Array) -> ObserverState:
-        return _observer_init(self.controller, x0, key, jnp.diag(self.measurement_noise**2))
+        p = len(self.parameters)
+        variances = jnp.concatenate(
+            [self.measurement_noise**2, jnp.full(p, jnp.asarray(self.parameter_prior) ** 2)]
+        )
+        return _observer_init(self.controller, x0, key, jnp.diag(variances))
+
+    def _model(self, z: jax.Array, u: jax.Array) -> jax.Array:
+        n = self.problem.state_dim
+        x, theta = z[:n], z[n:]
+        controller = with_parameters(self.controller, self.parameters, theta)
+        return jnp.concatenate([controller.problem.dynamics.step(x, u), theta])
 
     def step(self, y: jax.Array, state: ObserverState):
-        step = self.problem.dynamics.step
-        n = self.problem.state_dim
-        predicted = step(state.x_hat, state.u_prev)
-        A = jax.jacfwd(step)(state.x_hat, state.u_prev)
+        n, p = self.problem.state_dim, len(self.parameters)
+        z = jnp.concatenate([state.x_hat, state.parameters])
+        predicted = self._model(z, state.u_prev)
+        A = jax.jacfwd(self._model)(z, state.u_prev)
         V = jnp.diag(self.measurement_noise**2)
-        P_pred = A @ state.covariance @ A.T + jnp.diag(self.process_noise**2)
-        gain = jnp.linalg.solve(P_pred + V, P_pred).T  # P_pred (P_pred + V)^-1, both symmetric
-        x_hat = predicted + gain @ (y - predicted)
-        I_K = jnp.eye(n) - gain
-        covariance = I_K @ P_pred @ I_K.T + gain @ V @ gain.T
-        return _act(self.controller, y, state, x_hat, covariance)
+        W = jnp.diag(jnp.concatenate([self.process_noise**2, jnp.full(p, self.parameter_noise**2)]))
+        P_pred = A @ state.covariance @ A.T + W
+        # K = P_pred H^T S^-1 with S = H P_pred H^T + V symmetric
+        gain = jnp.linalg.solve(P_pred[:n, :n] + V, P_pred[:, :n].T).T
+        z = predicted + gain @ (y - predicted[:n])
+        I_KH = jnp.eye(n + p) - gain @ jnp.eye(n, n + p)
+        covariance = I_KH @ P_pred @ I_KH.T + gain @ V @ gain.T
+        theta = jnp.clip(z[n:], -self.parameter_limit, self.parameter_limit)
+        controller = with_parameters(self.controller, self.parameters, theta)
+        return _act(controller, y, state, z[:n], covariance, theta)

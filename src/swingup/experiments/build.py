@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from swingup.config import Config, validate
+from swingup.config import Config, estimated_parameters, validate
 from swingup.control import DDPController, KalmanObserved, MPPIController, Observed
 from swingup.costs import TrackingCost
 from swingup.plant import Friction, Plant, serial_chain_damping
@@ -161,5 +161,11 @@ def _observed(config: Config, controller):
     if any(v > 0 for v in config.observer_noise):
         noise = jnp.asarray(config.observer_noise, dtype=float)
         process = jnp.asarray(config.observer_process_noise, dtype=float)
-        return KalmanObserved(controller, noise, process)
+        return KalmanObserved(
+            controller,
+            noise,
+            process,
+            parameters=estimated_parameters(config),
+            parameter_prior=config.observer_parameter_prior,
+        )
     return controller if config.observer_gain == 1.0 else Observed(controller, config.observer_gain)
