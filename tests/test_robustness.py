@@ -371,6 +371,8 @@ def test_kalman_observer_is_exact_without_noise_and_reaches_the_riccati_covarian
     run = jax.jit(simulate, static_argnums=3)
     clean = run(ctrl, Mass(), x0, 40, key)
     np.testing.assert_allclose(run(kalman, Mass(), x0, 40, key).states, clean.states, atol=1e-12)
+    timed = simulate_timed(kalman, Mass(), x0, 40, key)  # jit(...).lower sees placeholders
+    np.testing.assert_allclose(timed.states, clean.states, atol=1e-12)
     # the filter's covariance converges to the fixed point of the discrete Riccati equation
     step, state = jax.jit(kalman.step), kalman.init(x0, key)
     for _ in range(400):

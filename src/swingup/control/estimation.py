@@ -17,11 +17,12 @@ Both observers wrap any controller (``init``/``step``) and use the controller's 
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, is_dataclass
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from swingup.errors import ConfigError
 from swingup.problem import Problem
@@ -60,6 +61,11 @@ def _act(controller, y, state: ObserverState, x_hat, covariance, parameters=None
     parameters = jnp.where(bad, state.parameters, parameters)
     u, inner, info = controller.step(x_hat, state.inner)
     return u, ObserverState(inner, x_hat, u, jnp.array(False), covariance, parameters), info
+
+
+def _concrete(value) -> bool:
+    """A concrete array (not a tracer, not ``jit(...).lower``'s placeholder)."""
+    return isinstance(value, np.ndarray | jax.Array) and not isinstance(value, jax.core.Tracer)
 
 
 def with_parameters(controller, names: tuple[str, ...], log_scales: jax.Array):
@@ -148,21 +154,20 @@ class KalmanObserved:
         n = self.problem.state_dim
         for name in ("measurement_noise", "process_noise"):
             value = getattr(self, name)
-            if isinstance(value, jax.core.Tracer) or not hasattr(value, "shape"):
+            if not _concrete(value):  # traced, or a placeholder while lowering
                 continue
             if value.shape != (n,):
                 raise ConfigError(f"Kalman {name} needs {n} values, got shape {value.shape}")
             if not bool(jnp.all(jnp.isfinite(value))):
                 raise ConfigError(f"Kalman {name} must be finite")
-        noise = self.measurement_noise
-        if hasattr(noise, "shape") and not isinstance(noise, jax.core.Tracer):
-            if not bool(jnp.all(noise > 0)):
-                raise ConfigError("Kalman measurement_noise must be > 0 for every state")
+        if _concrete(self.measurement_noise) and not bool(jnp.all(self.measurement_noise > 0)):
+            raise ConfigError("Kalman measurement_noise must be > 0 for every state")
         system = getattr(self.problem.dynamics, "system", None)
+        fields = {f.name for f in dataclasses.fields(system)} if is_dataclass(system) else ()
         for name in self.parameters:
-            if not isinstance(getattr(system, name, None), float | int | jax.Array):
+            if name not in fields:
                 raise ConfigError(
-                    f"cannot estimate parameter {name!r}: the model has no such number"
+                    f"cannot estimate parameter {name!r}: the model has no such field"
                 )
 
     @property
