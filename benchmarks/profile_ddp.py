@@ -37,13 +37,16 @@ def main():
     gains = jnp.zeros((problem.horizon, 1, 6))
     timed("no-op call", lambda x: x + 1, x0)
     timed("rollout", lambda p, x, u: p.rollout(x, u), problem, x0, us)
-    d1 = timed("linearize", ddp.linearize, problem, xs, us)
+    d1 = timed("linearize (first order)", ddp.linearize, problem, xs, us)
+    d2 = timed(
+        "linearize (with F_zz)", lambda p, a, b: ddp.linearize(p, a, b, True), problem, xs, us
+    )
     timed(
         "backward pass, Gauss-Newton",
         lambda d: ddp.backward_pass(problem, xs, us, d, reg, False),
         d1,
     )
-    timed("backward pass, full DDP", lambda d: ddp.backward_pass(problem, xs, us, d, reg, True), d1)
+    timed("backward pass, full DDP", lambda d: ddp.backward_pass(problem, xs, us, d, reg, True), d2)
     timed("forward pass", lambda p: ddp._forward(p, x0, xs, us, us, gains, 0.5), problem)
     for second_order in (False, True):
         name = "ddp" if second_order else "ilqr"

@@ -10,10 +10,9 @@ What is measured, per case (a controller at given settings):
 - MPPI: ``sample_steps_per_s`` = K H iterations / warm median (model steps simulated per s);
 - ``breakdown_ms``: the pieces of one solver iteration, each jitted and timed on its own at
   a warm point of the episode (median of many calls; each includes one dispatch, about
-  ``noop_call_ms``): DDP -- derivatives (dynamics Jacobians and cost expansions), backward
-  pass (for second order including the tensor term, a Hessian per knot), one forward
-  rollout (one line-search trial); MPPI -- sampling the noise, the K rollouts with their
-  costs, the whole update.
+  ``noop_call_ms``): DDP -- derivatives (dynamics Jacobians and cost expansions, plus the
+  tensor F_zz for second order), backward pass, one forward rollout (one line-search
+  trial); MPPI -- sampling the noise, the K rollouts with their costs, the whole update.
 
 ``batched`` runs closed-loop episodes for many initial states at once under ``vmap``
 (``simulate``) and reports episodes per second after compilation.  ``cache`` starts
@@ -101,7 +100,7 @@ def _ddp_breakdown(problem, settings, x0, plan, calls) -> dict:
     xs, us, K = plan
     second = settings.second_order
     reg = ddp.Regularization.init()
-    lin = jax.jit(ddp.linearize)
+    lin = jax.jit(lambda p, a, b: ddp.linearize(p, a, b, second))
     d = lin(problem, xs, us)
     back = jax.jit(lambda p, d: ddp.backward_pass(p, xs, us, d, reg, second))
     bp = back(problem, d)

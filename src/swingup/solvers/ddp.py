@@ -11,10 +11,8 @@ k+1 (paper eq. 10):
 
 The tensor terms ``V'_x . F_zz`` make this full second-order DDP; ``second_order=False``
 drops them (Gauss-Newton, i.e. iLQR, what the paper authors' code ran).  The tensor F_zz
-(n, n+m, n+m) per knot is never formed: the contraction is the Hessian of the scalar
-z -> V'_x . F(z), computed inside the sweep by forward-over-reverse autodiff (n+m
-directional derivatives of one gradient), which compiles and runs faster than forming
-F_zz for all knots by forward-over-forward autodiff.
+(H, n, n+m, n+m) is computed for all knots at once by forward-over-forward autodiff,
+outside the sequential sweep, and contracted with V'_x inside it.
 
 Regularisation (paper eq. 12; schedule of Tassa, Erez & Todorov 2012): mu1 is added to
 V'_xx inside Q_uu and Q_ux, mu2 to Q_uu.  Both grow by the factor Delta when Q_uu is not
@@ -136,15 +134,18 @@ class _Derivatives(NamedTuple):
     l_ux: jax.Array  # (H, m, n)
     lN_x: jax.Array  # (n,)
     lN_xx: jax.Array  # (n, n)
+    f_zz: jax.Array | None  # (H, n, n+m, n+m) second derivatives of F (full DDP only)
 
 
 def _split(z: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
     return z[:n], z[n:]
 
 
-def linearize(problem: Problem, xs: jax.Array, us: jax.Array) -> _Derivatives:
-    """First derivatives of F and second-order expansions of the cost along (xs, us), all
-    knots at once (``vmap``)."""
+def linearize(
+    problem: Problem, xs: jax.Array, us: jax.Array, second_order: bool = False
+) -> _Derivatives:
+    """Derivatives of F (first order; with ``second_order`` also the tensor F_zz) and
+    second-order expansions of the cost along (xs, us), all knots at once (``vmap``)."""
     n = problem.state_dim
 
     def step_z(z):
@@ -167,6 +168,7 @@ def linearize(problem: Problem, xs: jax.Array, us: jax.Array) -> _Derivatives:
         l_ux=l_zz[:, n:, :n],
         lN_x=jax.grad(problem.cost.terminal)(xs[-1]),
         lN_xx=jax.hessian(problem.cost.terminal)(xs[-1]),
+        f_zz=jax.vmap(jax.jacfwd(jax.jacfwd(step_z)))(zs) if second_order else None,
     )
 
 
@@ -197,7 +199,7 @@ def backward_pass(
 
     def knot(carry, inputs):
         V_x, V_xx, dV1, dV2, ok = carry
-        x, u, f_x, f_u, l_x, l_u, l_xx, l_uu, l_ux = inputs
+        x, u, f_x, f_u, l_x, l_u, l_xx, l_uu, l_ux, f_zz = inputs
         Vxx_fx, Vxx_fu = mm(V_xx, f_x), mm(V_xx, f_u)
         Q_x = l_x + mm(V_x, f_x)
         Q_u = l_u + mm(V_x, f_u)
@@ -207,11 +209,7 @@ def backward_pass(
         Q_uu_reg = Q_uu + reg.mu1 * mm(f_u.T, f_u) + reg.mu2 * eye_m
         Q_ux_reg = Q_ux + reg.mu1 * mm(f_u.T, f_x)
         if second_order:
-
-            def value_of_next(z):  # V'_x . F(z); its Hessian is V'_x . F_zz
-                return V_x @ problem.dynamics.step(z[:n], z[n:])
-
-            T = tensor_weight * jax.hessian(value_of_next)(jnp.concatenate([x, u]))
+            T = tensor_weight * jnp.sum(V_x[:, None, None] * f_zz, axis=0)  # fused, no dot
             Q_xx = Q_xx + T[:n, :n]
             Q_uu = Q_uu + T[n:, n:]
             Q_ux = Q_ux + T[n:, :n]
@@ -230,7 +228,8 @@ def backward_pass(
         return carry, (k, K)
 
     init = (d.lN_x, d.lN_xx, jnp.zeros(()), jnp.zeros(()), jnp.array(True))
-    inputs = (xs[:-1], us, d.f_x, d.f_u, d.l_x, d.l_u, d.l_xx, d.l_uu, d.l_ux)
+    f_zz = d.f_zz if second_order else jnp.zeros((problem.horizon, 0))
+    inputs = (xs[:-1], us, d.f_x, d.f_u, d.l_x, d.l_u, d.l_xx, d.l_uu, d.l_ux, f_zz)
     (_, _, dV1, dV2, ok), (k, K) = jax.lax.scan(knot, init, inputs, reverse=True)
     return _Backward(k, K, dV1, dV2, ok)
 
@@ -297,7 +296,7 @@ def solve(
     alphas = s.line_search_factor ** jnp.arange(s.line_search_steps)
 
     def iterate(c: _Loop) -> _Loop:
-        d = linearize(problem, c.xs, c.us)
+        d = linearize(problem, c.xs, c.us, s.second_order)
 
         # Backward pass, raising the regularisation until Q_uu is positive definite.  In
         # full DDP a failed pass is first retried at the same mu without the tensor terms
