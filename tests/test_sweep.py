@@ -28,7 +28,9 @@ TINY = {"controller": "ilqr", "steps": 6, "horizon": 5, "ddp.max_iterations": 3}
 def _spec(**kw) -> SweepSpec:
     base = apply_overrides(get_preset("paper"), TINY).to_dict()
     kw.setdefault("factors", {"mismatch": [0.0, 0.2]})
-    return SweepSpec(base=base, episodes=3, chunk_size=2, **kw)
+    kw.setdefault("episodes", 3)
+    kw.setdefault("chunk_size", 2)
+    return SweepSpec(base=base, **kw)
 
 
 def _rows(path):
@@ -139,6 +141,20 @@ def test_workers_give_the_same_rows_as_one_process(tmp_path):
     run_sweep(spec, tmp_path / "one")
     run_sweep(spec, tmp_path / "two", workers=2)
     assert _rows(tmp_path / "one" / "episodes.csv") == _rows(tmp_path / "two" / "episodes.csv")
+
+
+def test_batch_size_changes_speed_not_results(tmp_path):
+    """A chunk's episodes one by one (lax.map) or side by side (vmap): same outcomes."""
+    spec = _spec(factors={"mismatch": [0.2]}, episodes=4, chunk_size=4)
+    run_sweep(spec, tmp_path / "one")
+    one = _rows(tmp_path / "one" / "episodes.csv")
+    spec.batch_size = 3  # one vmap-ed batch of 3, then the remainder
+    run_sweep(spec, tmp_path / "three")
+    three = _rows(tmp_path / "three" / "episodes.csv")
+    assert [r["cause"] for r in one] == [r["cause"] for r in three]
+    for a, b in zip(one, three, strict=True):
+        for key in ("final_goal_error", "control_effort", "iterations_mean"):
+            assert float(a[key]) == pytest.approx(float(b[key]), rel=1e-6, abs=1e-9)
 
 
 def test_success_plot_groups_by_list_valued_factors(tmp_path):

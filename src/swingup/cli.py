@@ -670,8 +670,16 @@ def sweep(
         ),
     ] = None,
     chunk_size: Annotated[
-        int, typer.Option("--chunk-size", help="Episodes per vmap-ed chunk (bounds memory).")
+        int, typer.Option("--chunk-size", help="Episodes per compiled chunk (bounds memory).")
     ] = 16,
+    batch_size: Annotated[
+        int,
+        typer.Option(
+            "--batch-size",
+            help="Episodes of a chunk run side by side under vmap (1: one by one, best for "
+            "DDP/iLQR, whose iteration loop would wait for the slowest episode).",
+        ),
+    ] = 1,
     workers: Annotated[
         int, typer.Option("--workers", "-j", help="Chunks run in this many processes.")
     ] = 1,
@@ -724,6 +732,7 @@ def sweep(
             episodes=episodes,
             seed=cfg.seed,
             chunk_size=chunk_size,
+            batch_size=batch_size,
         )
         default = Path("runs") / f"sweep-{cfg.preset}-{_timestamp()}"
         with _output_dir(out, default) as out_dir:

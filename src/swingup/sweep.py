@@ -11,8 +11,9 @@ plant is the model's (times ``plant.scale``) times an independent factor uniform
 [1 - delta, 1 + delta].
 
 The work is split into *chunks*: ``run_chunk(ChunkTask)`` simulates one cell's episodes
-``[start, stop)`` as one ``vmap``-ed ``simulate`` call (so memory is bounded by the chunk
-size) and writes ``chunks/<cell>-<start>-<stop>.csv`` atomically.  A chunk is a pure
+``[start, stop)`` in one compiled call (so memory is bounded by the chunk size): its
+episodes run ``batch_size`` at a time side by side under ``vmap``, the batches one after
+another (``jax.lax.map``), and it writes ``chunks/<cell>-<start>-<stop>.csv`` atomically.  A chunk is a pure
 function of its task (a plain, picklable dict-like record), so chunks can run in any
 order, in parallel processes (``workers``), or on other machines; a sweep that is
 interrupted resumes by skipping chunks whose file exists.  When all chunks are there,
@@ -28,9 +29,10 @@ Success rates come with Wilson 95 % score intervals.  The summary also counts th
 "ended at goal" (final error < 0.2 and cart within tolerance, whatever happened before),
 which separates an overshoot after the first pass through the goal from a real failure.
 
-Under ``vmap`` each DDP step's iteration loop runs until the slowest episode of the chunk
-has stopped (the iteration cap bounds it); smaller chunks lose less to this, larger
-chunks amortise the per-step overhead.
+Under ``vmap`` each DDP step's iteration loop runs until the slowest episode of the batch
+has stopped (the iteration cap bounds it); ``batch_size = 1`` loses nothing to this (each
+episode's solver stops when it converges), larger batches amortise the per-step overhead
+of fixed-work controllers (MPPI, a capped iLQR).
 """
 
 from __future__ import annotations
@@ -79,6 +81,7 @@ class SweepSpec:
     episodes: int = 100
     seed: int = 0
     chunk_size: int = 16
+    batch_size: int = 1
     rate_range: float = 2.0
     cart_range: float = 0.5
     cart_tolerance: float = 0.1
@@ -142,25 +145,29 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
 # --- one chunk -----------------------------------------------------------------------------
 
 
-def _episodes(controller, plants, x0s, keys, steps):
+def _episodes(controller, plants, x0s, keys, steps, batch_size):
     import jax
 
     from swingup.sim import simulate
 
-    return jax.vmap(lambda p, x0, k: simulate(controller, p, x0, steps, k))(plants, x0s, keys)
+    def episode(args):
+        plant, x0, key = args
+        return simulate(controller, plant, x0, steps, key)
+
+    return jax.lax.map(episode, (plants, x0s, keys), batch_size=batch_size)
 
 
-_EPISODES: dict[int, Callable] = {}
+_EPISODES: dict[tuple[int, int], Callable] = {}
 
 
-def _compiled(steps: int) -> Callable:
-    """One jitted batch function per episode length (controller and plant are traced
-    arguments, so cells that differ only in values reuse the compiled code)."""
+def _compiled(steps: int, batch_size: int) -> Callable:
+    """One jitted chunk function per episode length and batch size (controller and plant
+    are traced arguments, so cells that differ only in values reuse the compiled code)."""
     import jax
 
-    if steps not in _EPISODES:
-        _EPISODES[steps] = jax.jit(_episodes, static_argnums=4)
-    return _EPISODES[steps]
+    if (steps, batch_size) not in _EPISODES:
+        _EPISODES[steps, batch_size] = jax.jit(_episodes, static_argnums=(4, 5))
+    return _EPISODES[steps, batch_size]
 
 
 def run_chunk(task: ChunkTask) -> Path:
@@ -189,7 +196,9 @@ def run_chunk(task: ChunkTask) -> Path:
     plants = jax.tree.map(lambda *leaves: jnp.stack([jnp.asarray(v) for v in leaves]), *plants)
     controller = build_controller(config)
     keys = jnp.stack([jax.random.key(spec.seed * 1_000_003 + i) for i in indices])
-    out = _compiled(config.steps)(controller, plants, jnp.asarray(x0s), keys, config.steps)
+    batch = min(spec.batch_size, width)
+    run = _compiled(config.steps, batch)
+    out = run(controller, plants, jnp.asarray(x0s), keys, config.steps, batch)
     count = task.stop - task.start
     x0s, scales = x0s[:count], scales[:count]
     out = jax.tree.map(lambda a: np.asarray(a)[:count] if np.ndim(a) else a, out)
@@ -301,6 +310,7 @@ def plan_chunks(spec: SweepSpec, out: Path) -> list[ChunkTask]:
 def check_spec(spec: SweepSpec) -> SweepSpec:
     """Validate the spec (and every cell's config) before any work starts."""
     counts = {"episodes": spec.episodes, "chunk_size": spec.chunk_size}
+    counts["batch_size"] = spec.batch_size
     for name, value in counts.items():
         if not isinstance(value, int) or value < 1:
             raise ConfigError(f"--{name.replace('_', '-')} must be a positive integer, got {value}")
