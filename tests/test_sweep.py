@@ -135,6 +135,18 @@ def test_cli_sweep_prints_the_summary_table(tmp_path, monkeypatch):
     assert config["plant"]["impulse_step"] == 3
 
 
+def test_cli_vary_takes_one_list_value_or_several_separated_by_semicolons(tmp_path, monkeypatch):
+    monkeypatch.setenv("SWINGUP_CACHE_DIR", "")
+    args = ["sweep", "--preset", "paper", "-c", "ilqr", "--episodes", "1", "--steps", "3"]
+    args += ["--set", "horizon=5", "--set", "ddp.max_iterations=2"]
+    for values, cells in (("1,1,1,1,1,1", 1), ("1,1,1,1,1,1;2,2,2,2,2,2", 2)):
+        out = tmp_path / str(cells)
+        res = CliRunner().invoke(app, [*args, "--vary", f"cost.Q={values}", "--out", str(out)])
+        assert res.exit_code == 0, res.output
+        summary = json.loads((out / "summary.json").read_text())
+        assert [c["cost.Q"] for c in summary["cells"]] == values.split(";")
+
+
 @pytest.mark.slow
 def test_workers_give_the_same_rows_as_one_process(tmp_path):
     spec = _spec(factors={"mismatch": [0.0, 0.2]})

@@ -629,6 +629,15 @@ def _number_list(text: str | None, name: str) -> list[float] | None:
     return parse_numbers(text, name, len(text.split(",")))
 
 
+def _dotted(tree: dict, key: str):
+    """The value at dotted ``key`` of a nested dict, or None where there is none."""
+    for part in key.split("."):
+        if not isinstance(tree, dict) or part not in tree:
+            return None
+        tree = tree[part]
+    return tree
+
+
 @app.command()
 def sweep(
     preset: PresetOpt = None,
@@ -722,12 +731,14 @@ def sweep(
             values = _number_list(text, "--" + name.replace("_", "-"))
             if values is not None:
                 factors[name] = values
+        base = cfg.to_dict()
         for item in vary or []:
             key, value = parse_assignment(item)
-            separator = ";" if ";" in value else ","  # ';' between list values
+            list_valued = isinstance(_dotted(base, key), list)
+            separator = ";" if list_valued or ";" in value else ","  # ';' between list values
             factors[key] = [v.strip() for v in value.split(separator) if v.strip()]
         spec = SweepSpec(
-            base=cfg.to_dict(),
+            base=base,
             factors=factors,
             episodes=episodes,
             seed=cfg.seed,
