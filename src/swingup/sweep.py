@@ -13,9 +13,9 @@ plant is the model's (times ``plant.scale``) times an independent factor uniform
 The work is split into *chunks*: ``run_chunk(ChunkTask)`` simulates one cell's episodes
 ``[start, stop)`` in one compiled call (so memory is bounded by the chunk size): its
 episodes run ``batch_size`` at a time side by side under ``vmap``, the batches one after
-another (``jax.lax.map``), and it writes ``chunks/<cell>-<start>-<stop>.csv`` atomically.  A chunk is a pure
-function of its task (a plain, picklable dict-like record), so chunks can run in any
-order, in parallel processes (``workers``), or on other machines; a sweep that is
+another (``jax.lax.map``), and it writes ``chunks/<cell>-<start>-<stop>.csv`` atomically.
+A chunk is a pure function of its task (a plain, picklable dict-like record), so chunks
+can run in any order, in parallel processes (``workers``), or on other machines; a sweep that is
 interrupted resumes by skipping chunks whose file exists.  When all chunks are there,
 ``episodes.csv`` (one row per episode), ``summary.json``/``summary.md`` and the plots are
 written -- ``summary.json`` last, so its presence marks a complete sweep.
