@@ -101,6 +101,8 @@ CASES = [
     ("chunk", "cli", ["sweep", "--chunk-size", "-2"], "--chunk-size must be a positive"),
     ("workers", "cli", ["sweep", "--workers", "0"], "--workers must be a positive"),
     ("mismatch", "cli", ["sweep", "--mismatch", "0,1.5"], "mismatch must be a fraction"),
+    ("hold", "cli", ["sweep", "--steps", "30"], "--hold-steps (40) is longer than the episode"),
+    ("hold", "cli", ["sweep", "--hold-steps", "0"], "--hold-steps must be a positive"),
     # unknown names
     ("preset", "cli", ["sweep", "--preset", "nope"], "unknown preset 'nope'"),
     ("preset", "toml", "unknown preset", "unknown preset 'nope'"),

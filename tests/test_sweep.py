@@ -30,6 +30,7 @@ def _spec(**kw) -> SweepSpec:
     kw.setdefault("factors", {"mismatch": [0.0, 0.2]})
     kw.setdefault("episodes", 3)
     kw.setdefault("chunk_size", 2)
+    kw.setdefault("hold_steps", 3)
     return SweepSpec(base=base, **kw)
 
 
@@ -55,23 +56,27 @@ def test_episode_draws_are_in_range_and_common_to_all_cells():
 
 
 @pytest.mark.parametrize(
-    "errors, impulse_step, cart, cause",
+    "errors, impulse_step, cart, cause, strict",
     [
-        ([1.0, 0.5, 0.1, 0.05, 0.01], -1, 0.0, "success"),
-        ([1.0, 0.5, 0.1, 0.3, 0.01], -1, 0.0, "not_held"),
-        ([1.0, 0.5, 0.4, 0.3, 0.3], -1, 0.0, "never_reached"),
-        ([1.0, 0.5, 0.1, 0.05, 0.01], -1, 0.2, "cart_off"),
-        ([1.0, 0.1, 0.9, 0.1, 0.1], 1, 0.0, "success"),  # knocked out, recovered
-        ([1.0, 0.1, 0.9, 0.5, 0.5], 1, 0.0, "never_reached"),  # not recovered
-        ([1.0, 0.5, 0.1, 0.1, 0.1], 1, 0.0, "down_at_impulse"),
+        ([1.0, 0.5, 0.1, 0.05, 0.01], -1, 0.0, "success", True),
+        ([1.0, 0.1, 0.3, 0.05, 0.01], -1, 0.0, "success", False),  # overshoot, then held
+        ([0.1, 0.3, 0.5, 0.05, 0.01], -1, 0.0, "success", False),  # started inside, fell out
+        ([1.0, 0.5, 0.1, 0.3, 0.01], -1, 0.0, "not_held", False),  # held 1 step < 2
+        ([1.0, 0.1, 0.1, 0.1, 0.3], -1, 0.0, "not_held", False),  # left at the end
+        ([1.0, 0.5, 0.4, 0.3, 0.3], -1, 0.0, "never_reached", False),
+        ([1.0, 0.5, 0.1, 0.05, 0.01], -1, 0.2, "cart_off", False),
+        ([1.0, 0.1, 0.9, 0.1, 0.1], 1, 0.0, "success", True),  # knocked out, recovered
+        ([1.0, 0.1, 0.9, 0.5, 0.5], 1, 0.0, "never_reached", False),  # not recovered
+        ([1.0, 0.5, 0.1, 0.1, 0.1], 1, 0.0, "down_at_impulse", False),
     ],
 )
-def test_episode_outcome_causes(errors, impulse_step, cart, cause):
+def test_episode_outcome_causes(errors, impulse_step, cart, cause, strict):
     states = np.zeros((len(errors), 6))
     states[-1, 0] = cart
-    assert episode_outcome(np.array(errors), states, impulse_step, 0.1)["cause"] == cause
+    out = episode_outcome(np.array(errors), states, impulse_step, 0.1, hold_steps=2)
+    assert (out["cause"], out["held_from_first_entry"]) == (cause, strict)
     states[2, 3] = np.nan
-    assert episode_outcome(np.array(errors), states, impulse_step, 0.1)["cause"] == "nonfinite"
+    assert episode_outcome(np.array(errors), states, impulse_step, 0.1, 2)["cause"] == "nonfinite"
 
 
 def test_sweep_writes_rows_summary_plots_and_resumes(tmp_path):
@@ -124,7 +129,8 @@ def test_a_different_sweep_in_the_same_folder_is_refused(tmp_path):
 def test_cli_sweep_prints_the_summary_table(tmp_path, monkeypatch):
     monkeypatch.setenv("SWINGUP_CACHE_DIR", "")
     args = ["sweep", "--preset", "paper", "-c", "ilqr", "--episodes", "2", "--chunk-size", "2"]
-    args += ["--steps", "6", "--set", "horizon=5", "--set", "ddp.max_iterations=3"]
+    args += ["--steps", "6", "--hold-steps", "2", "--set", "horizon=5"]
+    args += ["--set", "ddp.max_iterations=3"]
     args += ["--impulse", "0,1", "--impulse-step", "3", "--out", str(tmp_path / "s")]
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
@@ -138,6 +144,7 @@ def test_cli_sweep_prints_the_summary_table(tmp_path, monkeypatch):
 def test_cli_vary_takes_one_list_value_or_several_separated_by_semicolons(tmp_path, monkeypatch):
     monkeypatch.setenv("SWINGUP_CACHE_DIR", "")
     args = ["sweep", "--preset", "paper", "-c", "ilqr", "--episodes", "1", "--steps", "3"]
+    args += ["--hold-steps", "1"]
     args += ["--set", "horizon=5", "--set", "ddp.max_iterations=2"]
     for values, cells in (("1,1,1,1,1,1", 1), ("1,1,1,1,1,1;2,2,2,2,2,2", 2)):
         out = tmp_path / str(cells)

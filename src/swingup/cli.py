@@ -678,6 +678,13 @@ def sweep(
             "KEY='A1,A2;B1,B2' (repeatable).",
         ),
     ] = None,
+    hold_steps: Annotated[
+        int,
+        typer.Option(
+            "--hold-steps",
+            help="Success: goal error < 0.2 held over at least the last this many steps.",
+        ),
+    ] = 40,
     chunk_size: Annotated[
         int, typer.Option("--chunk-size", help="Episodes per compiled chunk (bounds memory).")
     ] = 16,
@@ -744,6 +751,7 @@ def sweep(
             seed=cfg.seed,
             chunk_size=chunk_size,
             batch_size=batch_size,
+            hold_steps=hold_steps,
         )
         default = Path("runs") / f"sweep-{cfg.preset}-{_timestamp()}"
         with _output_dir(out, default) as out_dir:

@@ -20,14 +20,17 @@ interrupted resumes by skipping chunks whose file exists.  When all chunks are t
 ``episodes.csv`` (one row per episode), ``summary.json``/``summary.md`` and the plots are
 written -- ``summary.json`` last, so its presence marks a complete sweep.
 
-Success of an episode: the goal error (``swingup.metrics``) drops below 0.2 and stays
-below it to the end, and the final cart position is within ``cart_tolerance`` (0.1 m).
+Success of an episode: the goal error (``swingup.metrics``) is below 0.2 from some step
+on to the end -- reached and held -- for at least the last ``hold_steps`` steps (40 = 2 s
+at the presets' 50 ms), and the final cart position is within ``cart_tolerance`` (0.1 m).
 With an impulse, the episode must be up (error < 0.2) at the impulse step and then reach
 and hold the goal again after it ("recovered").  Failure causes: ``nonfinite`` (the plant
-state became NaN/inf), ``down_at_impulse``, ``never_reached``, ``not_held``, ``cart_off``.
-Success rates come with Wilson 95 % score intervals.  The summary also counts the weaker
-"ended at goal" (final error < 0.2 and cart within tolerance, whatever happened before),
-which separates an overshoot after the first pass through the goal from a real failure.
+state became NaN/inf), ``down_at_impulse``, ``never_reached``, ``not_held`` (reached, but
+not held over the last ``hold_steps``), ``cart_off``.  Success rates come with Wilson 95 %
+score intervals.  The summary also counts the stricter "held from the first entry": a
+success whose error never rose above 0.2 again after it first dropped below, which
+counts as failures an overshoot after the first pass through the goal and a start inside
+the goal region that falls out of it before it is caught.
 
 Under ``vmap`` each DDP step's iteration loop runs until the slowest episode of the batch
 has stopped (the iteration cap bounds it); ``batch_size = 1`` loses nothing to this (each
@@ -85,6 +88,7 @@ class SweepSpec:
     rate_range: float = 2.0
     cart_range: float = 0.5
     cart_tolerance: float = 0.1
+    hold_steps: int = 40
 
     def cells(self) -> list[dict[str, Any]]:
         """Every combination of factor values, in a fixed order."""
@@ -221,7 +225,7 @@ def episode_rows(config: Config, spec: SweepSpec, task: ChunkTask, x0s, scales, 
     k_imp = config.plant.impulse_step if impulse else -1
     rows = []
     for j, index in enumerate(range(task.start, task.stop)):
-        m = episode_outcome(errors[j], states[j], k_imp, spec.cart_tolerance)
+        m = episode_outcome(errors[j], states[j], k_imp, spec.cart_tolerance, spec.hold_steps)
         u = controls[j]
         row = {"cell": task.cell_index, "episode": index}
         row.update({name: task.cell[name] for name in task.cell})
@@ -244,7 +248,9 @@ def episode_rows(config: Config, spec: SweepSpec, task: ChunkTask, x0s, scales, 
     return rows
 
 
-def episode_outcome(errors: np.ndarray, states: np.ndarray, impulse_step: int, cart_tol: float):
+def episode_outcome(
+    errors: np.ndarray, states: np.ndarray, impulse_step: int, cart_tol: float, hold_steps: int
+):
     """Success and failure cause of one episode (see the module docstring)."""
     finite = bool(np.all(np.isfinite(states)))
     below = errors < GOAL_THRESHOLD
@@ -252,7 +258,10 @@ def episode_outcome(errors: np.ndarray, states: np.ndarray, impulse_step: int, c
     settle = below[impulse_step + 1 :] if impulse_step >= 0 else below
     hits = np.flatnonzero(settle)
     reached = hits.size > 0
-    held = bool(reached and np.all(settle[hits[0] :]))
+    misses = np.flatnonzero(~settle)
+    entry = int(misses[-1]) + 1 if misses.size else 0  # where the final stay below began
+    held = bool(reached and settle[-1] and settle.size - entry >= hold_steps)
+    strict = bool(held and entry <= hits[0])
     final_cart = float(states[-1, 0])
     cart_ok = bool(np.isfinite(final_cart) and abs(final_cart) < cart_tol)
     if not finite:
@@ -271,8 +280,10 @@ def episode_outcome(errors: np.ndarray, states: np.ndarray, impulse_step: int, c
     return {
         "success": cause == "success",
         "cause": cause,
+        "held_from_first_entry": cause == "success" and strict,
         "steps_to_goal": int(first[0]) if first.size else None,
-        "steps_to_recover": int(hits[0]) + 1 if impulse_step >= 0 and reached else None,
+        "steps_to_hold": entry + impulse_step + 1 if held else None,
+        "steps_to_recover": entry + 1 if impulse_step >= 0 and held else None,
         "up_at_impulse": up_at_impulse,
         "final_goal_error": float(errors[-1]),
         "final_cart_position": final_cart,
@@ -311,6 +322,7 @@ def check_spec(spec: SweepSpec) -> SweepSpec:
     """Validate the spec (and every cell's config) before any work starts."""
     counts = {"episodes": spec.episodes, "chunk_size": spec.chunk_size}
     counts["batch_size"] = spec.batch_size
+    counts["hold_steps"] = spec.hold_steps
     for name, value in counts.items():
         if not isinstance(value, int) or value < 1:
             raise ConfigError(f"--{name.replace('_', '-')} must be a positive integer, got {value}")
@@ -326,7 +338,12 @@ def check_spec(spec: SweepSpec) -> SweepSpec:
         if not (isinstance(delta, int | float) and 0 <= delta < 1):
             raise ConfigError(f"mismatch must be a fraction in [0, 1), got {delta!r}")
     for cell in spec.cells():
-        cell_config(spec, cell)
+        steps = cell_config(spec, cell).steps
+        if spec.hold_steps > steps:
+            raise ConfigError(
+                f"--hold-steps ({spec.hold_steps}) is longer than the episode ({steps} steps); "
+                "lower it or raise --steps"
+            )
     return spec
 
 
@@ -435,6 +452,7 @@ def summarize(spec: SweepSpec, rows: list[dict[str, str]]) -> dict[str, Any]:
         effort = [float(r["control_effort"]) for r in mine]
         up = [r for r in mine if r["up_at_impulse"] == "True"]
         ended = sum(_ended_at_goal(r, spec.cart_tolerance) for r in mine)
+        strict = sum(_truthy(r["held_from_first_entry"]) for r in mine)
         entry = {
             "cell": c,
             **cell,
@@ -442,6 +460,8 @@ def summarize(spec: SweepSpec, rows: list[dict[str, str]]) -> dict[str, Any]:
             "successes": wins,
             "success_rate": wins / n if n else None,
             "ci95": [lo, hi],
+            "held_from_first_entry": strict,
+            "held_from_first_entry_ci95": list(wilson_interval(strict, n)),
             "ended_at_goal": ended,
             "ended_at_goal_ci95": list(wilson_interval(ended, n)),
             "steps_to_goal": _quantiles(steps),
@@ -494,7 +514,7 @@ def _quantiles(values: list[float]) -> dict[str, float] | None:
 def summary_markdown(summary: dict[str, Any]) -> str:
     """The summary as a Markdown table, one line per cell."""
     factors = list(summary["factors"])
-    head = [*factors, "n", "success", "95% CI", "ended at goal", "steps to goal (median)"]
+    head = [*factors, "n", "success", "95% CI", "held from 1st entry", "steps to goal (median)"]
     head += ["failures by cause"]
     head += ["solver failures (LS/BP/diverged steps)", "NaN u", "max |u|"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -510,7 +530,7 @@ def summary_markdown(summary: dict[str, Any]) -> str:
             str(e["n"]),
             rate,
             f"{100 * e['ci95'][0]:.1f}-{100 * e['ci95'][1]:.1f} %",
-            f"{e['ended_at_goal']}/{e['n']}",
+            f"{e['held_from_first_entry']}/{e['n']}",
             "-" if steps is None else f"{steps['median']:g}",
             causes or "-",
             f"{e['line_search_failed_steps']}/{e['backward_pass_failed_steps']}"
