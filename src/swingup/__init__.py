@@ -1,6 +1,10 @@
 """swingup: trajectory optimisation and MPC for underactuated robots, in JAX."""
 
-import jax
+from swingup import xla_flags
+
+xla_flags.apply()  # before JAX starts its backend
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 

@@ -1,0 +1,45 @@
+"""XLA:CPU options for swingup's programs: small loops compiled as single kernels.
+
+swingup's solvers are loops of tiny operations: a warm iLQR iteration at H = 10 is about
+340 XLA:CPU kernels (benchmarks/RESULTS.md).  XLA's CPU runtime launches each kernel on
+its own, except inside a *small* while loop, which it compiles into one function
+(``SmallWhileLoopHoistingPass``: loops whose bytes accessed are below
+``xla_cpu_small_while_loop_byte_threshold``, 1024 by default, a size no DDP loop fits).
+``apply()`` raises that threshold through ``XLA_FLAGS`` (``--xla_backend_extra_options``),
+so the DDP sweeps, line searches and rollouts run as single kernels.
+
+It only takes effect if it runs before JAX starts its CPU backend (``import swingup`` does
+it first thing; a program that has already computed with JAX keeps its settings).  It
+never overrides a threshold the user set, and ``SWINGUP_XLA_DEFAULTS=0`` turns it off.
+"""
+
+from __future__ import annotations
+
+import os
+
+OPTION = "xla_cpu_small_while_loop_byte_threshold"
+EXTRA_OPTIONS = "--xla_backend_extra_options="
+#: Bytes (2 MiB): measured best of 1 KiB..1 GiB on the default and paper presets.
+SMALL_LOOP_BYTES = 1 << 21
+
+
+def with_small_loop_threshold(flags: str, threshold: int = SMALL_LOOP_BYTES) -> str:
+    """``flags`` (an ``XLA_FLAGS`` string) with the small-loop threshold added to its
+    backend extra options, or unchanged if it already names the option."""
+    if OPTION in flags:
+        return flags
+    tokens = flags.split()
+    setting = f"{OPTION}={threshold}"
+    for i, token in enumerate(tokens):
+        if token.startswith(EXTRA_OPTIONS):
+            rest = token[len(EXTRA_OPTIONS) :]
+            tokens[i] = EXTRA_OPTIONS + (f"{rest},{setting}" if rest else setting)
+            return " ".join(tokens)
+    return " ".join([*tokens, EXTRA_OPTIONS + setting])
+
+
+def apply() -> None:
+    """Set ``XLA_FLAGS`` for this process (see the module docstring)."""
+    if os.environ.get("SWINGUP_XLA_DEFAULTS", "1") == "0":
+        return
+    os.environ["XLA_FLAGS"] = with_small_loop_threshold(os.environ.get("XLA_FLAGS", ""))
