@@ -44,6 +44,10 @@ def test_wilson_interval_matches_known_values():
     assert (lo, hi) == pytest.approx((0.94551, 0.99823), abs=1e-5)
     assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == pytest.approx(1.0)
     assert wilson_interval(10, 10)[0] == pytest.approx(0.72246, abs=1e-5)
+    for n in range(1, 120):  # the interval always contains the rate (rounding at k = n)
+        for k in range(n + 1):
+            lo, hi = wilson_interval(k, n)
+            assert 0.0 <= lo <= k / n <= hi <= 1.0
 
 
 def test_episode_draws_are_in_range_and_common_to_all_cells():
