@@ -667,11 +667,10 @@ def write_outputs(
         ]
         for n in names
     }
-    figures = []
-    for s, (state, angle) in enumerate(PAPER_STATES):
-        if progress is not None:
-            progress(f"figure from {angle:g} deg", s, 4)
-        runs = {
+
+    def runs_from(s: int) -> dict:
+        """Per shown controller: states, controls and representative run from start s."""
+        return {
             LABELS[n]: (
                 raw["states"][names.index(n), s],
                 raw["controls"][names.index(n), s],
@@ -679,6 +678,12 @@ def write_outputs(
             )
             for n in shown
         }
+
+    figures = []
+    for s, (state, angle) in enumerate(PAPER_STATES):
+        if progress is not None:
+            progress(f"figure from {angle:g} deg", s, 4)
+        runs = runs_from(s)
         fig = plots.plot_comparison(
             runs,
             dt,
@@ -690,15 +695,8 @@ def write_outputs(
         write_figure(out / FIGURES[state], fig)
         figures.append((f"from {angle:g}°", FIGURES[state]))
     down = len(PAPER_STATES) - 1
-    runs = {
-        LABELS[n]: (
-            raw["states"][names.index(n), down],
-            raw["controls"][names.index(n), down],
-            reps[n][down],
-        )
-        for n in shown
-    }
-    fig = plots.plot_phase(runs, title=f"{config.preset} preset, phase portraits from hanging")
+    title = f"{config.preset} preset, phase portraits from hanging"
+    fig = plots.plot_phase(runs_from(down), title=title)
     write_figure(out / "fig5_phase.png", fig)
     figures.append(("phase portraits from hanging", "fig5_phase.png"))
 
