@@ -1,4 +1,5 @@
-"""``swingup.xla_flags``: the small-loop threshold reaches XLA and respects the user's flags."""
+"""``swingup.xla_flags``: the small-loop threshold reaches XLA and respects the user's flags;
+CPU dispatch is synchronous unless turned off."""
 
 from __future__ import annotations
 
@@ -31,13 +32,18 @@ import jax, jax.numpy as jnp
 import swingup
 body = lambda i, x: jnp.sin(x) * 1.01
 text = jax.jit(lambda x: jax.lax.fori_loop(0, 9, body, x)).lower(jnp.ones(512)).compile().as_text()
-print("xla_cpu_small_call" in text)
+from jax._src import xla_bridge
+print(xla_bridge._CPU_ENABLE_ASYNC_DISPATCH.value, "xla_cpu_small_call" in text)
 """
 
 
-@pytest.mark.parametrize("defaults, hoisted", [("1", "True"), ("0", "False")])
-def test_a_loop_over_4_kiB_is_compiled_as_one_kernel_unless_turned_off(defaults, hoisted):
+@pytest.mark.parametrize(
+    "defaults, asynchronous, hoisted", [("1", "False", "True"), ("0", "True", "False")]
+)
+def test_dispatch_is_synchronous_and_a_4_kiB_loop_one_kernel_unless_turned_off(
+    defaults, asynchronous, hoisted
+):
     env = {"SWINGUP_XLA_DEFAULTS": defaults, "JAX_PLATFORMS": "cpu", "PATH": ""}
     out = subprocess.run([sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.split()[-1] == hoisted
+    assert out.stdout.split()[-2:] == [asynchronous, hoisted]

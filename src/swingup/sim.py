@@ -25,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swingup.control.mpc import StepInfo
+from swingup.control.realtime import CompiledStep
 from swingup.plant import Plant
 from swingup.problem import check_state
 
@@ -81,14 +82,6 @@ def simulate(controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Ar
     return ClosedLoop(t, states, us, info, nan, float("nan"))
 
 
-def _controller_step(controller, x, cstate):
-    return controller.step(x, cstate)
-
-
-def _init(controller, x0, key):
-    return controller.init(x0, key)
-
-
 def _observe(plant, x, pstate):
     return plant.observe(x, pstate)
 
@@ -116,7 +109,9 @@ def simulate_timed(
     key: jax.Array,
     on_step: Callable[[int], None] | None = None,
 ) -> ClosedLoop:
-    """Run the episode step by step from Python, timing each compiled controller call.
+    """Run the episode step by step from Python, timing each call of the controller step
+    compiled for real-time use (``swingup.control.realtime.CompiledStep``: the call from
+    the state in to the control out, as a control loop would see it).
 
     Same closed loop as ``simulate`` (same keys, so the same trajectory for a JAX plant).
     The plant's dynamics may be a non-JAX simulator (``step(x, u)`` on arrays, e.g. MuJoCo):
@@ -124,10 +119,7 @@ def simulate_timed(
     """
     plant = as_plant(plant)
     x = check_state(x0, plant.state_dim)
-    cstate = jax.jit(_init)(controller, x, key)
-    t0 = time.perf_counter()
-    step = jax.jit(_controller_step).lower(controller, x, cstate).compile()
-    compile_time = time.perf_counter() - t0
+    step = CompiledStep(controller, x, key)
     if is_jax_pytree(plant):
         observe, force, advance = jax.jit(_observe), jax.jit(_force), jax.jit(_dynamics_step)
     else:  # opaque simulator: run the (tiny) disturbance ops eagerly, the dynamics as given
@@ -137,8 +129,9 @@ def simulate_timed(
     for k in range(steps):
         y = observe(plant, x, pstate)
         t0 = time.perf_counter()
-        u, cstate, info = jax.block_until_ready(step(controller, y, cstate))
+        u = step(y)
         times.append(time.perf_counter() - t0)
+        info = step.info
         x = jnp.asarray(advance(plant.dynamics, x, force(plant, u, pstate)), dtype=float)
         pstate = plant.advance(pstate)
         states.append(np.asarray(x))
@@ -148,7 +141,9 @@ def simulate_timed(
             on_step(k)
     info = jax.tree.map(lambda *leaves: np.stack(leaves), *infos)
     t = np.arange(steps + 1) * float(plant.dt)
-    return ClosedLoop(t, np.stack(states), np.stack(controls), info, np.array(times), compile_time)
+    return ClosedLoop(
+        t, np.stack(states), np.stack(controls), info, np.array(times), step.compile_time
+    )
 
 
 class LongRun(NamedTuple):

@@ -1,4 +1,5 @@
-"""XLA:CPU options for swingup's programs: small loops compiled as single kernels.
+"""XLA:CPU options for swingup's programs: small loops compiled as single kernels, and
+synchronous dispatch.
 
 swingup's solvers are loops of tiny operations: a warm iLQR iteration at H = 10 is about
 340 XLA:CPU kernels (benchmarks/RESULTS.md).  XLA's CPU runtime launches each kernel on
@@ -8,9 +9,15 @@ its own, except inside a *small* while loop, which it compiles into one function
 ``apply()`` raises that threshold through ``XLA_FLAGS`` (``--xla_backend_extra_options``),
 so the DDP sweeps, line searches and rollouts run as single kernels.
 
-It only takes effect if it runs before JAX starts its CPU backend (``import swingup`` does
-it first thing; a program that has already computed with JAX keeps its settings).  It
-never overrides a threshold the user set, and ``SWINGUP_XLA_DEFAULTS=0`` turns it off.
+``apply_jax_config()`` turns JAX's asynchronous CPU dispatch off
+(``jax_cpu_enable_async_dispatch``): a call then runs on the calling thread instead of
+being handed to a worker that ``block_until_ready`` waits for.  Each hand-off costs tens
+of microseconds of thread wake-up, more than a warm MPC solve (``swingup.control.realtime``);
+a controller needs its result before it can act, so there is nothing to overlap.
+
+Both only take effect before JAX starts its CPU backend (``import swingup`` does them
+first thing; a program that has already computed with JAX keeps its settings).  A
+threshold the user set is never overridden, and ``SWINGUP_XLA_DEFAULTS=0`` turns both off.
 """
 
 from __future__ import annotations
@@ -38,8 +45,20 @@ def with_small_loop_threshold(flags: str, threshold: int = SMALL_LOOP_BYTES) -> 
     return " ".join([*tokens, EXTRA_OPTIONS + setting])
 
 
+def enabled() -> bool:
+    return os.environ.get("SWINGUP_XLA_DEFAULTS", "1") != "0"
+
+
 def apply() -> None:
     """Set ``XLA_FLAGS`` for this process (see the module docstring)."""
-    if os.environ.get("SWINGUP_XLA_DEFAULTS", "1") == "0":
-        return
-    os.environ["XLA_FLAGS"] = with_small_loop_threshold(os.environ.get("XLA_FLAGS", ""))
+    if enabled():
+        os.environ["XLA_FLAGS"] = with_small_loop_threshold(os.environ.get("XLA_FLAGS", ""))
+
+
+def apply_jax_config() -> None:
+    """Synchronous CPU dispatch, unless JAX's backends are already running."""
+    import jax
+    from jax._src import xla_bridge
+
+    if enabled() and not xla_bridge.backends_are_initialized():
+        jax.config.update("jax_cpu_enable_async_dispatch", False)

@@ -1,0 +1,166 @@
+"""A controller's step compiled for a real-time loop: ``u = step(x)``, one call per tick.
+
+At the ``paper`` settings the arithmetic of a warm iLQR step is 20-40 us on this CPU, but
+a plain ``jax.jit`` call of ``controller.step`` took 0.27-0.44 ms (profiled with
+``jax.profiler``, benchmarks/RESULTS.md).  The rest went to three per-call costs:
+
+1. Thread hand-offs.  With asynchronous dispatch the call returns at once, a worker
+   thread runs the program, and ``block_until_ready`` sleeps on a futex until it is
+   done.  XLA:CPU's thunk executor also runs any program of more than 8 kernels
+   concurrently on its thread pool.  Each hand-off costs 20-60 us of wake-up latency,
+   more than the solve itself.
+2. Buffers: about a microsecond for every array passed in or returned.
+3. Parameter arithmetic that XLA hoists out of the solver loops (loop-invariant code
+   motion) and then runs as dozens of separate kernels.
+
+``CompiledStep`` removes all three and keeps the controller generic (any ``init``/
+``step`` pytree, a user's ``jax.numpy`` system included):
+
+- the whole step runs inside one ``while_loop`` that executes once.  Its trip count is
+  hidden behind an optimisation barrier so XLA cannot inline it; the small-loop setting
+  (``swingup.xla_flags``) then compiles it as a single kernel (if its bytes fit; else it
+  still runs, only slower), and loop-invariant code motion is off for this program so
+  nothing is hoisted back out.  The executor sees at most a couple of kernels and runs
+  them in order on the calling thread;
+- dispatch is synchronous (``import swingup`` turns JAX's asynchronous CPU dispatch off);
+- the controller is closed over (its parameters are compile-time constants), and what
+  the step carries from one call to the next -- last control, controller state, step
+  info -- travels as one donated float64 vector, updated in place.  The host reads a
+  second small vector with the control and the info.
+
+Packing to float64 is exact for float32/float64 leaves, booleans, 8-32-bit integers and
+PRNG keys (carried as their raw ``uint32`` data); 64-bit integers must stay below 2**53
+(step counters do).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from swingup.control.mpc import StepInfo
+from swingup.errors import ConfigError
+
+#: Compiler options of the step: keep loop-invariant work inside the single kernel.
+COMPILER_OPTIONS = {"xla_disable_hlo_passes": "while-loop-invariant-code-motion"}
+
+
+def _is_key(leaf) -> bool:
+    return jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key)
+
+
+class Packing:
+    """A pytree of arrays <-> one float64 vector, for a fixed structure (``example``)."""
+
+    def __init__(self, example: Any):
+        leaves, self.treedef = jax.tree.flatten(example)
+        self.key_impls = [jax.random.key_impl(a) if _is_key(a) else None for a in leaves]
+        raw = [jax.random.key_data(a) if _is_key(a) else a for a in leaves]
+        for a in raw:
+            dtype = np.dtype(a.dtype)
+            exact = dtype.kind == "b" or (dtype.kind in "iuf" and dtype.itemsize <= 8)
+            if not exact:
+                raise ConfigError(f"cannot carry a {dtype} array in a compiled step")
+        self.shapes = [tuple(a.shape) for a in raw]
+        self.dtypes = [np.dtype(a.dtype) for a in raw]
+        self.offsets = np.cumsum([0] + [int(np.prod(s, dtype=int)) for s in self.shapes])
+        self.size = int(self.offsets[-1])
+
+    def pack(self, tree: Any) -> jax.Array:
+        leaves = self.treedef.flatten_up_to(tree)
+        raw = [jax.random.key_data(a) if impl else a for a, impl in zip(leaves, self.key_impls)]
+        if not raw:
+            return jnp.zeros(0)
+        return jnp.concatenate([jnp.ravel(a).astype(jnp.float64) for a in raw])
+
+    def _pieces(self, vector):
+        o = self.offsets
+        return [
+            vector[o[i] : o[i + 1]].reshape(shape).astype(dtype)
+            for i, (shape, dtype) in enumerate(zip(self.shapes, self.dtypes))
+        ]
+
+    def unpack(self, vector: jax.Array) -> Any:
+        """The pytree back, traceable (PRNG keys re-wrapped)."""
+        pieces = self._pieces(vector)
+        leaves = [
+            jax.random.wrap_key_data(a, impl=impl) if impl else a
+            for a, impl in zip(pieces, self.key_impls)
+        ]
+        return self.treedef.unflatten(leaves)
+
+    def unpack_host(self, vector: np.ndarray) -> Any:
+        """The pytree back as NumPy arrays (PRNG keys as their raw data)."""
+        return self.treedef.unflatten(self._pieces(np.asarray(vector)))
+
+
+def run_once(fn, *args):
+    """``fn(*args)``, whose result has the structure of ``args[-1]``, inside a while loop
+    that runs exactly once, which XLA cannot prove: small enough, it becomes a single
+    kernel (see the module docstring).  ``args[-1]`` is the loop's carry."""
+    start = jax.lax.optimization_barrier(jnp.array(0, dtype=jnp.int32))
+
+    def body(carry):
+        return (carry[0] + 1, *carry[1:-1], fn(*carry[1:]))
+
+    return jax.lax.while_loop(lambda c: c[0] < 1, body, (start, *args))[-1]
+
+
+class CompiledStep:
+    """``controller.step`` compiled once for a loop of calls ``u = step(x)``.
+
+    ``step.info`` is the last call's ``StepInfo`` (NumPy scalars), ``step.state`` the
+    controller's state, ``step.compile_time`` the seconds spent lowering and compiling.
+    Each call returns the control as a NumPy array of shape (m,).
+    """
+
+    def __init__(self, controller: Any, x0: jax.Array, key: jax.Array):
+        x0 = jnp.asarray(x0, dtype=float)
+        self.state_dim = x0.shape[0]
+        state = jax.jit(lambda x, k: controller.init(x, k))(x0, key)
+        u, _, info = jax.eval_shape(lambda x, s: controller.step(x, s), x0, state)
+        self._carry = Packing((u, state, info))
+        self._host = Packing((u, info))
+        zeros = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), (u, info))
+        vector = jax.jit(self._carry.pack)((zeros[0], state, zeros[1]))
+
+        def step(x, vector):
+            def once(x, vector):
+                _, state, _ = self._carry.unpack(vector)
+                u, state, info = controller.step(x, state)
+                return self._carry.pack((u, state, info))
+
+            vector = run_once(once, x, vector)
+            u, _, info = self._carry.unpack(vector)
+            return vector, self._host.pack((u, info))
+
+        t0 = time.perf_counter()
+        self._step = (
+            jax.jit(step, donate_argnums=1, compiler_options=COMPILER_OPTIONS)
+            .lower(x0, vector)
+            .compile()
+        )
+        self.compile_time = time.perf_counter() - t0
+        self._vector = vector
+        self._last = np.zeros(self._host.size)
+
+    def __call__(self, x) -> np.ndarray:
+        if not (isinstance(x, jax.Array) and x.dtype == jnp.float64):
+            x = np.asarray(x, dtype=float)
+        if x.shape != (self.state_dim,):
+            raise ConfigError(f"state must have shape ({self.state_dim},), got {x.shape}")
+        self._vector, host = self._step(x, self._vector)
+        self._last = np.asarray(host)
+        return self._host.unpack_host(self._last)[0]
+
+    @property
+    def info(self) -> StepInfo:
+        return self._host.unpack_host(self._last)[1]
+
+    @property
+    def state(self) -> Any:
+        return self._carry.unpack(self._vector)[1]
