@@ -36,7 +36,9 @@ def test_packing_round_trips_every_carried_dtype():
     for name in ("f64", "f32", "i32", "i64", "flag"):
         assert back[name].dtype == tree[name].dtype
         np.testing.assert_array_equal(back[name], tree[name])
-    np.testing.assert_array_equal(jax.random.key_data(back["key"]), jax.random.key_data(tree["key"]))
+    np.testing.assert_array_equal(
+        jax.random.key_data(back["key"]), jax.random.key_data(tree["key"])
+    )
     host = packing.unpack_host(np.asarray(vector))
     np.testing.assert_array_equal(host["f32"], np.asarray(tree["f32"]))
 

@@ -72,7 +72,8 @@ class Packing:
 
     def pack(self, tree: Any) -> jax.Array:
         leaves = self.treedef.flatten_up_to(tree)
-        raw = [jax.random.key_data(a) if impl else a for a, impl in zip(leaves, self.key_impls)]
+        pairs = zip(leaves, self.key_impls, strict=True)
+        raw = [jax.random.key_data(a) if impl else a for a, impl in pairs]
         if not raw:
             return jnp.zeros(0)
         return jnp.concatenate([jnp.ravel(a).astype(jnp.float64) for a in raw])
@@ -81,7 +82,7 @@ class Packing:
         o = self.offsets
         return [
             vector[o[i] : o[i + 1]].reshape(shape).astype(dtype)
-            for i, (shape, dtype) in enumerate(zip(self.shapes, self.dtypes))
+            for i, (shape, dtype) in enumerate(zip(self.shapes, self.dtypes, strict=True))
         ]
 
     def unpack(self, vector: jax.Array) -> Any:
@@ -89,7 +90,7 @@ class Packing:
         pieces = self._pieces(vector)
         leaves = [
             jax.random.wrap_key_data(a, impl=impl) if impl else a
-            for a, impl in zip(pieces, self.key_impls)
+            for a, impl in zip(pieces, self.key_impls, strict=True)
         ]
         return self.treedef.unflatten(leaves)
 
