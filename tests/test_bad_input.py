@@ -23,7 +23,7 @@ from swingup.experiments import build_controller, build_plant, build_problem, ge
 from swingup.plant import Plant
 from swingup.problem import Problem
 from swingup.sim import simulate
-from swingup.solvers import mppi
+from swingup.solvers import ddp, mppi
 from swingup.sweep import SweepSpec, run_sweep
 
 TOML_TEXT = {
@@ -82,6 +82,8 @@ CASES = [
     ("horizon", "toml", "zero horizon", "horizon must be a positive"),
     ("horizon", "api", lambda: Problem(None, None, 0), "horizon must be a positive"),
     ("samples", "toml", "zero samples", "mppi.samples must be a positive"),
+    ("ddp tensor", "cli", ["run", "--set", "ddp.tensor=exact"], "ddp.tensor must be"),
+    ("ddp tensor", "api", lambda: ddp.DDPSettings(tensor="exact"), "unknown DDP tensor"),
     ("samples", "api", lambda: _mppi(samples=0), "samples and iterations must be >= 1"),
     ("lambda", "cli", ["sweep", "--set", "mppi.temperature=0"], "mppi.temperature must be"),
     ("lambda", "api", lambda: _mppi(temperature=-1.0), "temperature must be positive"),

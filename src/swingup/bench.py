@@ -11,7 +11,8 @@ What is measured, per case (a controller at given settings):
 - ``breakdown_ms``: the pieces of one solver iteration, each jitted and timed on its own at
   a warm point of the episode (median of many calls; each includes one dispatch, about
   ``noop_call_ms``): DDP -- derivatives (dynamics Jacobians and cost expansions, plus the
-  tensor F_zz for second order), backward pass, one forward rollout (one line-search
+  tensor F_zz for second order with ``tensor="batched"``), backward pass (with the
+  in-sweep tensor term for second order by default), one forward rollout (one line-search
   trial); MPPI -- sampling the noise, the K rollouts with their costs, the whole update.
 
 ``batched`` runs closed-loop episodes for many initial states at once under ``vmap``
@@ -100,7 +101,8 @@ def _ddp_breakdown(problem, settings, x0, plan, calls) -> dict:
     xs, us, K = plan
     second = settings.second_order
     reg = ddp.Regularization.init()
-    lin = jax.jit(lambda p, a, b: ddp.linearize(p, a, b, second))
+    batched = second and settings.tensor == "batched"
+    lin = jax.jit(lambda p, a, b: ddp.linearize(p, a, b, batched))
     d = lin(problem, xs, us)
     back = jax.jit(lambda p, d: ddp.backward_pass(p, xs, us, d, reg, second))
     bp = back(problem, d)

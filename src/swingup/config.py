@@ -96,6 +96,7 @@ class DDPConfig:
     mu_factor: float = 2.0
     warm_start: str = "shift"
     init_scale: float = 1.0
+    tensor: str = "in_sweep"  # full DDP's V_x . F_zz: "in_sweep" or "batched" (see ddp.py)
 
 
 @dataclass
@@ -308,6 +309,8 @@ def validate(config: Config) -> Config:
             )
     if config.mppi.horizon < 0 or config.ddp.max_iterations < 0:
         raise ConfigError("mppi.horizon and ddp.max_iterations must be >= 0")
+    if config.ddp.tensor not in ("in_sweep", "batched"):
+        raise ConfigError(f"ddp.tensor must be 'in_sweep' or 'batched', got {config.ddp.tensor!r}")
     if config.ddp.warm_start not in ("shift", "random"):
         raise ConfigError(
             f"ddp.warm_start must be 'shift' or 'random', got {config.ddp.warm_start!r}"

@@ -23,10 +23,13 @@ a plain ``jax.jit`` call of ``controller.step`` took 0.27-0.44 ms (profiled with
   nothing is hoisted back out.  The executor sees at most a couple of kernels and runs
   them in order on the calling thread;
 - dispatch is synchronous (``import swingup`` turns JAX's asynchronous CPU dispatch off);
-- the controller is closed over (its parameters are compile-time constants), and what
-  the step carries from one call to the next -- last control, controller state, step
-  info -- travels as one donated float64 vector, updated in place.  The host reads a
-  second small vector with the control and the info.
+- the controller is closed over, so its parameters are compile-time constants (XLA
+  folds them: DDP's warm step 0.155 -> 0.11 ms against passing them in), and what the
+  step carries from one call to the next -- last control, step info, controller state
+  -- travels as one float64 vector, donated and updated in place; the host reads its
+  head (control and info).  Compiled steps are kept by the controller's layout *and*
+  values, so another episode of the same controller (another seed, another start)
+  reuses its program without compiling again (``MAX_CACHED`` programs are kept).
 
 Packing to float64 is exact for float32/float64 leaves, booleans, 8-32-bit integers and
 PRNG keys (carried as their raw ``uint32`` data); 64-bit integers must stay below 2**53
@@ -36,6 +39,7 @@ PRNG keys (carried as their raw ``uint32`` data); 64-bit integers must stay belo
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 from typing import Any
 
 import jax
@@ -58,6 +62,7 @@ class Packing:
 
     def __init__(self, example: Any):
         leaves, self.treedef = jax.tree.flatten(example)
+        leaves = [a if hasattr(a, "dtype") else np.asarray(a) for a in leaves]
         self.key_impls = [jax.random.key_impl(a) if _is_key(a) else None for a in leaves]
         raw = [jax.random.key_data(a) if _is_key(a) else a for a in leaves]
         for a in raw:
@@ -65,10 +70,24 @@ class Packing:
             exact = dtype.kind == "b" or (dtype.kind in "iuf" and dtype.itemsize <= 8)
             if not exact:
                 raise ConfigError(f"cannot carry a {dtype} array in a compiled step")
-        self.shapes = [tuple(a.shape) for a in raw]
+        self.shapes = [tuple(np.shape(a)) for a in raw]
         self.dtypes = [np.dtype(a.dtype) for a in raw]
         self.offsets = np.cumsum([0] + [int(np.prod(s, dtype=int)) for s in self.shapes])
         self.size = int(self.offsets[-1])
+        self._key = (self.treedef, tuple(self.shapes), tuple(self.dtypes), tuple(self.key_impls))
+
+    def __hash__(self) -> int:
+        return hash(self._key)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Packing) and self._key == other._key
+
+    def pack_host(self, tree: Any) -> np.ndarray:
+        """``pack`` on the host, without JAX dispatch (for a concrete ``tree``)."""
+        leaves = self.treedef.flatten_up_to(tree)
+        pairs = zip(leaves, self.key_impls, strict=True)
+        raw = [jax.random.key_data(a) if impl else a for a, impl in pairs]
+        return np.concatenate([np.ravel(np.asarray(a, dtype=np.float64)) for a in raw] + [[]])
 
     def pack(self, tree: Any) -> jax.Array:
         leaves = self.treedef.flatten_up_to(tree)
@@ -111,42 +130,74 @@ def run_once(fn, *args):
     return jax.lax.while_loop(lambda c: c[0] < 1, body, (start, *args))[-1]
 
 
+#: Compiled steps kept (least recently used dropped first).
+MAX_CACHED = 16
+_compiled: OrderedDict = OrderedDict()
+
+
+def _compile(controller, carry: Packing, host: Packing, x0, vector):
+    """The compiled ``(x, carry) -> (new carry, its head)`` of ``controller``, cached by
+    the controller's layout and values.  The carry packs (u, info, controller state), so
+    its first ``host.size`` entries are exactly the host vector of (u, info)."""
+    layout = Packing(controller)
+    key = (layout, carry, layout.pack_host(controller).tobytes())
+    if key in _compiled:
+        _compiled.move_to_end(key)
+        return _compiled[key]
+
+    def step(x, vector):
+        def once(x, vector):
+            _, _, state = carry.unpack(vector)
+            u, state, info = controller.step(x, state)
+            return carry.pack((u, info, state))
+
+        vector = run_once(once, x, vector)
+        return vector, vector[: host.size]
+
+    jitted = jax.jit(step, donate_argnums=1, compiler_options=COMPILER_OPTIONS)
+    _compiled[key] = jitted.lower(x0, vector).compile()
+    while len(_compiled) > MAX_CACHED:
+        _compiled.popitem(last=False)
+    return _compiled[key]
+
+
+@jax.jit
+def _init(controller, x0, key):
+    return controller.init(x0, key)
+
+
+_output_shapes: dict = {}
+
+
+def _outputs(layout: Packing, state_layout: Packing, controller, x0, state):
+    """Zeros shaped like the (u, info) of ``controller.step``, cached by layout."""
+    key = (layout, state_layout)
+    if key not in _output_shapes:
+        u, _, info = jax.eval_shape(lambda c, x, s: c.step(x, s), controller, x0, state)
+        _output_shapes[key] = (u, info)
+    return jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), _output_shapes[key])
+
+
 class CompiledStep:
     """``controller.step`` compiled once for a loop of calls ``u = step(x)``.
 
     ``step.info`` is the last call's ``StepInfo`` (NumPy scalars), ``step.state`` the
-    controller's state, ``step.compile_time`` the seconds spent lowering and compiling.
-    Each call returns the control as a NumPy array of shape (m,).
+    controller's state, ``step.compile_time`` the seconds spent lowering and compiling
+    (near zero when a controller of the same layout was compiled before).  Each call
+    returns the control as a NumPy array of shape (m,).
     """
 
     def __init__(self, controller: Any, x0: jax.Array, key: jax.Array):
         x0 = jnp.asarray(x0, dtype=float)
         self.state_dim = x0.shape[0]
-        state = jax.jit(lambda x, k: controller.init(x, k))(x0, key)
-        u, _, info = jax.eval_shape(lambda x, s: controller.step(x, s), x0, state)
-        self._carry = Packing((u, state, info))
-        self._host = Packing((u, info))
-        zeros = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), (u, info))
-        vector = jax.jit(self._carry.pack)((zeros[0], state, zeros[1]))
-
-        def step(x, vector):
-            def once(x, vector):
-                _, state, _ = self._carry.unpack(vector)
-                u, state, info = controller.step(x, state)
-                return self._carry.pack((u, state, info))
-
-            vector = run_once(once, x, vector)
-            u, _, info = self._carry.unpack(vector)
-            return vector, self._host.pack((u, info))
-
+        state = _init(controller, x0, key)
+        zeros = _outputs(Packing(controller), Packing(state), controller, x0, state)
+        self._carry, self._host = Packing((*zeros, state)), Packing(zeros)
+        vector = self._carry.pack_host((*zeros, state))
         t0 = time.perf_counter()
-        self._step = (
-            jax.jit(step, donate_argnums=1, compiler_options=COMPILER_OPTIONS)
-            .lower(x0, vector)
-            .compile()
-        )
+        self._step = _compile(controller, self._carry, self._host, x0, vector)
         self.compile_time = time.perf_counter() - t0
-        self._vector = vector
+        self._vector = jnp.asarray(vector)
         self._last = np.zeros(self._host.size)
 
     def __call__(self, x) -> np.ndarray:
@@ -164,4 +215,4 @@ class CompiledStep:
 
     @property
     def state(self) -> Any:
-        return self._carry.unpack(self._vector)[1]
+        return self._carry.unpack(self._vector)[2]

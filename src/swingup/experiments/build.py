@@ -82,6 +82,7 @@ def ddp_settings(config: Config, second_order: bool) -> DDPSettings:
         mu_min=d.mu_min,
         mu_max=d.mu_max,
         mu_factor=d.mu_factor,
+        tensor=d.tensor,
     )
 
 

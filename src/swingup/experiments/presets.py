@@ -58,7 +58,10 @@ def default() -> Config:
       first rollout follows u = u_prev + K (x - x_prev)), at most 20 iterations per step
       (a warm step needs 2-5), and a small random initial plan (uniform +-1 N) at step 0:
       exactly at the hanging equilibrium with zero controls the gradient vanishes by
-      symmetry and the solver would never leave it.
+      symmetry and the solver would never leave it.  Full DDP's tensor term is the
+      batched F_zz: with RK4 x 2 the in-sweep Hessian halves the median step (3.0 ->
+      1.5 ms) but doubles the compile time (7.6 -> 16 s), and 3 ms is far inside the
+      50 ms control period.
     - MPPI (what FINDINGS.md and our sweeps found to work): a 0.75 s horizon whose
       terminal cost is the Riccati value of the LQR at the top (a long sampled open-loop
       plan cannot even balance: the fast pole ~10 rad/s makes it too noisy); an energy
@@ -88,7 +91,7 @@ def default() -> Config:
             terminal_scale=10.0,
             angle_cos=[2000.0, 2000.0],
         ),
-        ddp=DDPConfig(max_iterations=20, init_scale=1.0),
+        ddp=DDPConfig(max_iterations=20, init_scale=1.0, tensor="batched"),
         mppi=MPPIConfig(
             horizon=15,
             samples=256,

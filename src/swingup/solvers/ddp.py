@@ -10,9 +10,18 @@ k+1 (paper eq. 10):
     Q_ux = l_ux + F_u^T V'_xx F_x + V'_x . F_ux
 
 The tensor terms ``V'_x . F_zz`` make this full second-order DDP; ``second_order=False``
-drops them (Gauss-Newton, i.e. iLQR, what the paper authors' code ran).  The tensor F_zz
-(H, n, n+m, n+m) is computed for all knots at once by forward-over-forward autodiff,
-outside the sequential sweep, and contracted with V'_x inside it.
+drops them (Gauss-Newton, i.e. iLQR, what the paper authors' code ran).  Two ways to get
+them (``DDPSettings.tensor``):
+
+- ``"in_sweep"`` (default): at each knot, inside the sequential sweep, the Hessian of the
+  scalar z -> V'_x . F(z) by forward-over-reverse autodiff: one reverse pass and n+m
+  tangents of a scalar function.  With the solve compiled as one kernel this is the
+  cheaper one (DDP `paper` warm step 0.22 -> 0.09 ms, H = 50 0.72 -> 0.23 ms).
+- ``"batched"``: the whole tensor F_zz (H, n, n+m, n+m) for all knots at once by
+  forward-over-forward autodiff outside the sweep ((n+m)^2 second-order directions of
+  all n outputs), contracted with V'_x inside it.  More arithmetic, but a smaller
+  program: for an expensive model it compiles much faster (the `default` preset's RK4
+  with 2 substeps: 7.6 s against 16 s, for 3.0 against 1.5 ms per step).
 
 Regularisation (paper eq. 12; schedule of Tassa, Erez & Todorov 2012): mu1 is added to
 V'_xx inside Q_uu and Q_ux, mu2 to Q_uu.  Both grow by the factor Delta when Q_uu is not
@@ -42,11 +51,14 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from swingup.errors import ConfigError
 from swingup.problem import Problem
 from swingup.solvers.box_qp import box_qp
 from swingup.solvers.small_linalg import mm
 from swingup.solvers.small_linalg import solve as small_solve
 from swingup.status import Status
+
+TENSOR_METHODS = ("in_sweep", "batched")
 
 
 @jax.tree_util.register_dataclass
@@ -57,12 +69,19 @@ class DDPSettings:
     max_iterations: int = field(default=50, metadata=dict(static=True))
     second_order: bool = field(default=True, metadata=dict(static=True))
     line_search_steps: int = field(default=10, metadata=dict(static=True))
+    tensor: str = field(default="in_sweep", metadata=dict(static=True))
     tolerance: float = 1e-6
     line_search_factor: float = 0.5
     accept_ratio: float = 1e-4
     mu_min: float = 1e-6
     mu_max: float = 1e10
     mu_factor: float = 2.0
+
+    def __post_init__(self) -> None:
+        if self.tensor not in TENSOR_METHODS:
+            raise ConfigError(
+                f"unknown DDP tensor method {self.tensor!r}; choose one of {TENSOR_METHODS}"
+            )
 
 
 class Regularization(NamedTuple):
@@ -134,17 +153,15 @@ class _Derivatives(NamedTuple):
     l_ux: jax.Array  # (H, m, n)
     lN_x: jax.Array  # (n,)
     lN_xx: jax.Array  # (n, n)
-    f_zz: jax.Array | None  # (H, n, n+m, n+m) second derivatives of F (full DDP only)
+    f_zz: jax.Array | None  # (H, n, n+m, n+m) second derivatives of F ("batched" DDP only)
 
 
 def _split(z: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
     return z[:n], z[n:]
 
 
-def linearize(
-    problem: Problem, xs: jax.Array, us: jax.Array, second_order: bool = False
-) -> _Derivatives:
-    """Derivatives of F (first order; with ``second_order`` also the tensor F_zz) and
+def linearize(problem: Problem, xs: jax.Array, us: jax.Array, tensor: bool = False) -> _Derivatives:
+    """Derivatives of F (first order; with ``tensor`` also the tensor F_zz) and
     second-order expansions of the cost along (xs, us), all knots at once (``vmap``)."""
     n = problem.state_dim
 
@@ -168,7 +185,7 @@ def linearize(
         l_ux=l_zz[:, n:, :n],
         lN_x=jax.grad(problem.cost.terminal)(xs[-1]),
         lN_xx=jax.hessian(problem.cost.terminal)(xs[-1]),
-        f_zz=jax.vmap(jax.jacfwd(jax.jacfwd(step_z)))(zs) if second_order else None,
+        f_zz=jax.vmap(jax.jacfwd(jax.jacfwd(step_z)))(zs) if tensor else None,
     )
 
 
@@ -192,7 +209,8 @@ def backward_pass(
     """Riccati-like sweep from k = H-1 down to 0 (paper eqs. 9, 10, 12, 13).
 
     ``second_order`` (static) includes the tensor terms, scaled by ``tensor_weight``
-    (traced: 1 for full DDP, 0 for a Gauss-Newton pass without recompiling).
+    (traced: 1 for full DDP, 0 for a Gauss-Newton pass without recompiling); from
+    ``d.f_zz`` when it was computed, else as the Hessian of z -> V'_x . F(z) at the knot.
     """
     n, m = problem.state_dim, problem.control_dim
     eye_m = jnp.eye(m)
@@ -209,7 +227,12 @@ def backward_pass(
         Q_uu_reg = Q_uu + reg.mu1 * mm(f_u.T, f_u) + reg.mu2 * eye_m
         Q_ux_reg = Q_ux + reg.mu1 * mm(f_u.T, f_x)
         if second_order:
-            T = tensor_weight * jnp.sum(V_x[:, None, None] * f_zz, axis=0)  # fused, no dot
+            if d.f_zz is None:
+                z = jnp.concatenate([x, u])
+                T = jax.hessian(lambda z: mm(V_x, problem.dynamics.step(*_split(z, n))))(z)
+            else:
+                T = jnp.sum(V_x[:, None, None] * f_zz, axis=0)  # fused, no dot
+            T = tensor_weight * T
             Q_xx = Q_xx + T[:n, :n]
             Q_uu = Q_uu + T[n:, n:]
             Q_ux = Q_ux + T[n:, :n]
@@ -228,7 +251,7 @@ def backward_pass(
         return carry, (k, K)
 
     init = (d.lN_x, d.lN_xx, jnp.zeros(()), jnp.zeros(()), jnp.array(True))
-    f_zz = d.f_zz if second_order else jnp.zeros((problem.horizon, 0))
+    f_zz = d.f_zz if second_order and d.f_zz is not None else jnp.zeros((problem.horizon, 0))
     inputs = (xs[:-1], us, d.f_x, d.f_u, d.l_x, d.l_u, d.l_xx, d.l_uu, d.l_ux, f_zz)
     (_, _, dV1, dV2, ok), (k, K) = jax.lax.scan(knot, init, inputs, reverse=True)
     return _Backward(k, K, dV1, dV2, ok)
@@ -296,7 +319,7 @@ def solve(
     alphas = s.line_search_factor ** jnp.arange(s.line_search_steps)
 
     def iterate(c: _Loop) -> _Loop:
-        d = linearize(problem, c.xs, c.us, s.second_order)
+        d = linearize(problem, c.xs, c.us, s.second_order and s.tensor == "batched")
 
         # Backward pass, raising the regularisation until Q_uu is positive definite.  In
         # full DDP a failed pass is first retried at the same mu without the tensor terms
