@@ -86,3 +86,16 @@ def test_compiled_step_says_what_shape_the_state_must_have():
     step = CompiledStep(ctrl, jnp.asarray(config.x0), jax.random.key(0))
     with pytest.raises(ConfigError, match=r"shape \(6,\)"):
         step(np.zeros(4))
+
+
+def test_a_second_episode_of_the_same_controller_reuses_the_compiled_step():
+    config, ctrl, _ = _paper("ilqr")
+    x0 = jnp.asarray(config.x0)
+    first = CompiledStep(ctrl, x0, jax.random.key(0))
+    again = CompiledStep(ctrl, x0 + 0.1, jax.random.key(1))
+    other = CompiledStep(
+        build_controller(apply_overrides(config, {"cost.R": 2.0})), x0, jax.random.key(0)
+    )
+    assert again.from_cache and again._step is first._step
+    assert again.compile_time == first.compile_time > 0
+    assert not other.from_cache  # other weights are other constants: compiled anew

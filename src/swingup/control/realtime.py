@@ -136,14 +136,15 @@ _compiled: OrderedDict = OrderedDict()
 
 
 def _compile(controller, carry: Packing, host: Packing, x0, vector):
-    """The compiled ``(x, carry) -> (new carry, its head)`` of ``controller``, cached by
-    the controller's layout and values.  The carry packs (u, info, controller state), so
-    its first ``host.size`` entries are exactly the host vector of (u, info)."""
+    """(the compiled ``(x, carry) -> (new carry, its head)`` of ``controller``, the seconds
+    its compilation took, whether it came from the cache), cached by the controller's
+    layout and values.  The carry packs (u, info, controller state), so its first
+    ``host.size`` entries are exactly the host vector of (u, info)."""
     layout = Packing(controller)
     key = (layout, carry, layout.pack_host(controller).tobytes())
     if key in _compiled:
         _compiled.move_to_end(key)
-        return _compiled[key]
+        return (*_compiled[key], True)
 
     def step(x, vector):
         def once(x, vector):
@@ -154,11 +155,12 @@ def _compile(controller, carry: Packing, host: Packing, x0, vector):
         vector = run_once(once, x, vector)
         return vector, vector[: host.size]
 
+    t0 = time.perf_counter()
     jitted = jax.jit(step, donate_argnums=1, compiler_options=COMPILER_OPTIONS)
-    _compiled[key] = jitted.lower(x0, vector).compile()
+    _compiled[key] = (jitted.lower(x0, vector).compile(), time.perf_counter() - t0)
     while len(_compiled) > MAX_CACHED:
         _compiled.popitem(last=False)
-    return _compiled[key]
+    return (*_compiled[key], False)
 
 
 @jax.jit
@@ -182,9 +184,10 @@ class CompiledStep:
     """``controller.step`` compiled once for a loop of calls ``u = step(x)``.
 
     ``step.info`` is the last call's ``StepInfo`` (NumPy scalars), ``step.state`` the
-    controller's state, ``step.compile_time`` the seconds spent lowering and compiling
-    (near zero when a controller of the same layout was compiled before).  Each call
-    returns the control as a NumPy array of shape (m,).
+    controller's state, ``step.compile_time`` the seconds that lowering and compiling the
+    program took (``step.from_cache``: it was compiled earlier in this process, for the
+    same controller, and reused now).  Each call returns the control as a NumPy array of
+    shape (m,).
     """
 
     def __init__(self, controller: Any, x0: jax.Array, key: jax.Array):
@@ -194,9 +197,8 @@ class CompiledStep:
         zeros = _outputs(Packing(controller), Packing(state), controller, x0, state)
         self._carry, self._host = Packing((*zeros, state)), Packing(zeros)
         vector = self._carry.pack_host((*zeros, state))
-        t0 = time.perf_counter()
-        self._step = _compile(controller, self._carry, self._host, x0, vector)
-        self.compile_time = time.perf_counter() - t0
+        compiled = _compile(controller, self._carry, self._host, x0, vector)
+        self._step, self.compile_time, self.from_cache = compiled
         self._vector = jnp.asarray(vector)
         self._last = np.zeros(self._host.size)
 
