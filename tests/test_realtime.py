@@ -86,6 +86,8 @@ def test_compiled_step_says_what_shape_the_state_must_have():
     step = CompiledStep(ctrl, jnp.asarray(config.x0), jax.random.key(0))
     with pytest.raises(ConfigError, match=r"shape \(6,\)"):
         step(np.zeros(4))
+    with pytest.raises(ConfigError, match=r"x0 must have shape \(6,\)"):
+        CompiledStep(ctrl, np.zeros(8), jax.random.key(0))
 
 
 def test_a_second_episode_of_the_same_controller_reuses_the_compiled_step():

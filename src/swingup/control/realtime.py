@@ -82,20 +82,19 @@ class Packing:
     def __eq__(self, other) -> bool:
         return isinstance(other, Packing) and self._key == other._key
 
-    def pack_host(self, tree: Any) -> np.ndarray:
-        """``pack`` on the host, without JAX dispatch (for a concrete ``tree``)."""
-        leaves = self.treedef.flatten_up_to(tree)
-        pairs = zip(leaves, self.key_impls, strict=True)
-        raw = [jax.random.key_data(a) if impl else a for a, impl in pairs]
-        return np.concatenate([np.ravel(np.asarray(a, dtype=np.float64)) for a in raw] + [[]])
+    def _raw_leaves(self, tree: Any) -> list:
+        pairs = zip(self.treedef.flatten_up_to(tree), self.key_impls, strict=True)
+        return [jax.random.key_data(a) if impl else a for a, impl in pairs]
 
     def pack(self, tree: Any) -> jax.Array:
-        leaves = self.treedef.flatten_up_to(tree)
-        pairs = zip(leaves, self.key_impls, strict=True)
-        raw = [jax.random.key_data(a) if impl else a for a, impl in pairs]
-        if not raw:
-            return jnp.zeros(0)
-        return jnp.concatenate([jnp.ravel(a).astype(jnp.float64) for a in raw])
+        """``tree`` as one float64 vector, traceable."""
+        raw = self._raw_leaves(tree)
+        return jnp.concatenate([jnp.ravel(a).astype(jnp.float64) for a in raw] + [jnp.zeros(0)])
+
+    def pack_host(self, tree: Any) -> np.ndarray:
+        """``pack`` on the host, without JAX dispatch (for a concrete ``tree``)."""
+        raw = self._raw_leaves(tree)
+        return np.concatenate([np.ravel(np.asarray(a, dtype=np.float64)) for a in raw] + [[]])
 
     def _pieces(self, vector):
         o = self.offsets
@@ -192,7 +191,10 @@ class CompiledStep:
 
     def __init__(self, controller: Any, x0: jax.Array, key: jax.Array):
         x0 = jnp.asarray(x0, dtype=float)
-        self.state_dim = x0.shape[0]
+        problem = getattr(controller, "problem", None)
+        self.state_dim = x0.shape[0] if problem is None else problem.state_dim
+        if x0.shape != (self.state_dim,):
+            raise ConfigError(f"x0 must have shape ({self.state_dim},), got {x0.shape}")
         state = _init(controller, x0, key)
         zeros = _outputs(Packing(controller), Packing(state), controller, x0, state)
         self._carry, self._host = Packing((*zeros, state)), Packing(zeros)

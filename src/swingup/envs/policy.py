@@ -8,9 +8,10 @@
             break
 
 The first call after construction or ``reset()`` initialises the controller at that
-observation (``controller.init(x, key)``); every call runs one jit-compiled receding-horizon
-step (``controller.step``) and keeps the controller state (the warm-started plan) for the
-next.  ``info`` holds the last step's diagnostics (``swingup.control.StepInfo``).
+observation (``controller.init(x, key)``); every call runs one receding-horizon step
+(``controller.step``, compiled once as ``swingup.control.realtime.CompiledStep``) and keeps
+the controller state (the warm-started plan) for the next.  ``info`` holds the last step's
+diagnostics (``swingup.control.StepInfo``), ``state`` the controller state.
 The observation must be the state (the environment's default, or ``info["state"]``).
 """
 
@@ -19,18 +20,9 @@ from __future__ import annotations
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-
-@jax.jit
-def _step(controller, x, cstate):
-    return controller.step(x, cstate)
-
-
-@jax.jit
-def _init(controller, x, key):
-    return controller.init(x, key)
+from swingup.control.realtime import CompiledStep
 
 
 class ControllerPolicy:
@@ -45,12 +37,18 @@ class ControllerPolicy:
         """Forget the plan; the next call starts afresh (with a new ``seed`` if given)."""
         if seed is not None:
             self.seed = int(seed)
-        self.state = None
-        self.info = None
+        self._step: CompiledStep | None = None
+
+    @property
+    def info(self):
+        return None if self._step is None else self._step.info
+
+    @property
+    def state(self):
+        return None if self._step is None else self._step.state
 
     def __call__(self, observation) -> np.ndarray:
-        x = jnp.asarray(observation, dtype=float)
-        if self.state is None:
-            self.state = _init(self.controller, x, jax.random.key(self.seed))
-        u, self.state, self.info = _step(self.controller, x, self.state)
-        return np.asarray(u, dtype=float)
+        x = np.asarray(observation, dtype=float)
+        if self._step is None:
+            self._step = CompiledStep(self.controller, x, jax.random.key(self.seed))
+        return self._step(x)
