@@ -467,3 +467,15 @@ def test_default_preset_mppi_swings_up_from_hanging_and_holds():
     assert np.all(err[first:] < 0.2), "reached the goal but did not hold it"
     assert abs(states[-1, 0]) < 0.05
     assert err[-1] < 0.01
+
+
+@pytest.mark.parametrize("samples", [300, 256])
+def test_chunked_rollouts_equal_the_whole_batch(pendulum_problem, samples):
+    """Rolling out in chunks (the last one padded) changes only the speed."""
+    x0 = jnp.array([0.0, 0.0, 2.0, 0.5, 2.5, -0.5])
+    vs = paper_noise(jax.random.key(3), pendulum_problem, samples=samples)
+    whole = mppi.rollout_costs(pendulum_problem, mppi.MPPISettings(), x0, vs)
+    chunked = mppi.rollouts(pendulum_problem, mppi.MPPISettings(rollout_chunk=128), x0, vs)
+    for a, b in zip(chunked, whole, strict=True):
+        assert a.shape == b.shape
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)

@@ -128,7 +128,7 @@ def _mppi_breakdown(problem, settings, x0, us, calls) -> dict:
     key = jax.random.key(1)
     noise = jax.jit(lambda k, sig: mppi.sample_noise(k, s, (s.samples, H, m), sig))
     eps = noise(key, sigma)
-    roll = jax.jit(lambda p, e: mppi.rollout_costs(p, s, x0, p.clip(us[None] + e)))
+    roll = jax.jit(lambda p, e: mppi.rollouts(p, s, x0, p.clip(us[None] + e)))
     upd = jax.jit(lambda p, e: mppi.update(p, x0, us, e, sigma, s))
     return {
         "sampling": median_ms(noise, key, sigma, calls=calls),

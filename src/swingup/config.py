@@ -138,6 +138,7 @@ class MPPIConfig:
     error_limit: list[float] = field(default_factory=lambda: [math.inf] * 6)
     region_limit: list[float] = field(default_factory=lambda: [math.inf] * 6)
     model_substeps: int = 0
+    rollout_chunk: int = 256  # samples rolled out together (see swingup.solvers.mppi)
 
 
 @dataclass
@@ -294,6 +295,7 @@ def validate(config: Config) -> Config:
         "model.substeps": config.model.substeps,
         "plant.substeps": config.plant.substeps,
         "ddp.line_search_steps": config.ddp.line_search_steps,
+        "mppi.rollout_chunk": config.mppi.rollout_chunk,
     }
     for name, value in counts.items():
         if value < 1:

@@ -76,7 +76,8 @@ class MPPISettings:
     """Sampling settings; shapes and switches static, everything else traced data.
 
     ``value_matrix`` (n, n) and ``lqr_gain`` (m, n) are optional arrays (None: unused);
-    ``handover`` needs both.
+    ``handover`` needs both.  More than ``rollout_chunk`` samples are rolled out in chunks
+    of that many, one chunk after another (``rollouts``).
     """
 
     samples: int = field(default=100, metadata=dict(static=True))
@@ -86,6 +87,7 @@ class MPPISettings:
     handover: bool = field(default=False, metadata=dict(static=True))
     energy_shaping: bool = field(default=False, metadata=dict(static=True))
     dtype: str = field(default="float64", metadata=dict(static=True))
+    rollout_chunk: int = field(default=256, metadata=dict(static=True))
     sigma: float = 80.0
     temperature: float = 0.1
     noise_smoothing: float = 0.0
@@ -223,13 +225,30 @@ def rollout_costs(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: j
     return costs, jnp.swapaxes(applied, 0, 1)
 
 
+def rollouts(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: jax.Array):
+    """``rollout_costs`` of all K samples, in chunks of ``settings.rollout_chunk`` samples
+    one after another (the last chunk padded).  The rollout steps every sample of a chunk
+    together; with the whole batch at once its states (K, n) outgrow the L1 cache at
+    K ~ 1000, and chunks of 128-512 made MPPI K = 1024 and 4096 (H = 50, float32) twice as
+    fast on the development CPU (benchmarks/RESULTS.md)."""
+    K, chunk = vs.shape[0], settings.rollout_chunk
+    if K <= chunk:
+        return rollout_costs(problem, settings, x0, vs)
+    n = -(-K // chunk)
+    padded = jnp.concatenate([vs, jnp.zeros((n * chunk - K, *vs.shape[1:]), vs.dtype)])
+    costs, applied = jax.lax.map(
+        lambda v: rollout_costs(problem, settings, x0, v), padded.reshape(n, chunk, *vs.shape[1:])
+    )
+    return costs.reshape(n * chunk)[:K], applied.reshape(n * chunk, *vs.shape[1:])[:K]
+
+
 def update(
     problem: Problem, x0: jax.Array, us: jax.Array, eps: jax.Array, sigma, settings: MPPISettings
 ) -> Update:
     """One MPPI update of the nominal ``us`` (H, m) with raw perturbations ``eps`` (K, H, m)
     of standard deviation ``sigma`` (m,)."""
     vs = problem.clip(us[None] + eps)
-    state_costs, vs = rollout_costs(problem, settings, x0, vs)
+    state_costs, vs = rollouts(problem, settings, x0, vs)
     eps = vs - us[None]
     finite = jnp.isfinite(state_costs)
     state_costs = jnp.where(finite, state_costs, jnp.inf)
