@@ -203,6 +203,8 @@ class CompiledStep:
         self._step, self.compile_time, self.from_cache = compiled
         self._vector = jnp.asarray(vector)
         self._last = np.zeros(self._host.size)
+        u_leaves = jax.tree.leaves(zeros[0])
+        self._u = u_leaves[0] if len(u_leaves) == 1 else None  # the usual (m,) array
 
     def __call__(self, x) -> np.ndarray:
         if not (isinstance(x, jax.Array) and x.dtype == jnp.float64):
@@ -211,6 +213,8 @@ class CompiledStep:
             raise ConfigError(f"state must have shape ({self.state_dim},), got {x.shape}")
         self._vector, host = self._step(x, self._vector)
         self._last = np.asarray(host)
+        if self._u is not None:  # one array, packed first: slice it (no unflatten)
+            return self._last[: self._u.size].reshape(self._u.shape).astype(self._u.dtype)
         return self._host.unpack_host(self._last)[0]
 
     @property
