@@ -134,12 +134,11 @@ MAX_CACHED = 16
 _compiled: OrderedDict = OrderedDict()
 
 
-def _compile(controller, carry: Packing, host: Packing, x0, vector):
+def _compile(controller, layout: Packing, carry: Packing, host: Packing, x0, vector):
     """(the compiled ``(x, carry) -> (new carry, its head)`` of ``controller``, the seconds
     its compilation took, whether it came from the cache), cached by the controller's
-    layout and values.  The carry packs (u, info, controller state), so its first
-    ``host.size`` entries are exactly the host vector of (u, info)."""
-    layout = Packing(controller)
+    layout (``layout``) and values.  The carry packs (u, info, controller state), so its
+    first ``host.size`` entries are exactly the host vector of (u, info)."""
     key = (layout, carry, layout.pack_host(controller).tobytes())
     if key in _compiled:
         _compiled.move_to_end(key)
@@ -196,10 +195,11 @@ class CompiledStep:
         if x0.shape != (self.state_dim,):
             raise ConfigError(f"x0 must have shape ({self.state_dim},), got {x0.shape}")
         state = _init(controller, x0, key)
-        zeros = _outputs(Packing(controller), Packing(state), controller, x0, state)
+        layout = Packing(controller)
+        zeros = _outputs(layout, Packing(state), controller, x0, state)
         self._carry, self._host = Packing((*zeros, state)), Packing(zeros)
         vector = self._carry.pack_host((*zeros, state))
-        compiled = _compile(controller, self._carry, self._host, x0, vector)
+        compiled = _compile(controller, layout, self._carry, self._host, x0, vector)
         self._step, self.compile_time, self.from_cache = compiled
         self._vector = jnp.asarray(vector)
         self._last = np.zeros(self._host.size)
