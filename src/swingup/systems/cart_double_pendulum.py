@@ -37,6 +37,7 @@ import jax
 import jax.numpy as jnp
 
 from swingup.errors import ConfigError
+from swingup.systems.trig import sincos
 
 PHYSICAL_PARAMETERS = ("m0", "m1", "m2", "L1", "L2", "g")
 
@@ -135,7 +136,7 @@ class CartDoublePendulum:
         force = jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,))[0]
         d1, d2, d3, d4, d5, d6, f1, f2 = self._coefficients()
         th1, th1_d, th2, th2_d = x[2], x[3], x[4], x[5]
-        s1, c1, s2, c2 = jnp.sin(th1), jnp.cos(th1), jnp.sin(th2), jnp.cos(th2)
+        (s1, c1), (s2, c2) = sincos(th1), sincos(th2)
         s12, c12 = s1 * c2 - c1 * s2, c1 * c2 + s1 * s2
         w1, w2 = th1_d**2, th2_d**2
         r0 = force + d2 * s1 * w1 + d3 * s2 * w2  # H u - C q_d - G, row by row
