@@ -45,9 +45,7 @@ def assert_consistent(problem: Problem, x0, sol: ddp.Solution) -> None:
         return
     for name in ("xs", "us", "k", "K", "cost"):
         assert np.all(np.isfinite(np.asarray(getattr(sol, name)))), name
-    # The model's polynomial sine can round differently (FMA contraction) in the solver's
-    # fused rollout and in this one; 40 RK4 steps of a swing-up grow that to ~1e-12.
-    np.testing.assert_allclose(sol.xs, rollout(problem, x0, sol.us), rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(sol.xs, rollout(problem, x0, sol.us), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(sol.cost, total_cost(problem, sol.xs, sol.us), rtol=1e-12)
     np.testing.assert_array_equal(problem.clip(sol.us), sol.us)  # inside the box
     iterations = int(sol.iterations)

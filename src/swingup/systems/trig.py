@@ -1,26 +1,34 @@
-"""Sine and cosine together, in arithmetic that XLA:CPU vectorises.
+"""Sine and cosine together, vectorised when batched.
 
 XLA:CPU has no vector sine: ``jnp.sin`` becomes one call of the C library's ``sin`` or
 ``sinf`` per element, even inside a loop that LLVM vectorises otherwise.  In MPPI's
-rollouts -- four of them per sample and step of the cart-pole model -- that made the
-calls most of the step, and the float64 library routine slows down 10x for arguments
-beyond ~1e10 (its exact large-argument reduction), which diverging samples (sigma =
-80 N, the ``paper`` preset) reach within a few steps.
+rollouts -- four of them per sample and step of the cart-pole model -- those calls were
+most of the step, and the float64 routine slows down 10x for arguments beyond ~1e10
+(its exact large-argument reduction), which diverging samples (sigma = 80 N, the
+``paper`` preset) reach within a few steps.
 
-``sincos`` evaluates both from one argument reduction with multiplies, adds and selects
-only (fdlibm's algorithm, branch-free):
+``sincos(x)`` returns ``(sin x, cos x)``:
 
-    k = round(2 x / pi),   r = x - k pi/2   (pi/2 split in three parts, Cody-Waite),
-    sin r ~ r + r^3 P(r^2),   cos r ~ 1 - r^2/2 + r^4 Q(r^2)   on |r| <= pi/4,
+- under ``jax.vmap`` (MPPI's K samples, batched closed loops) from one branch-free
+  polynomial evaluation, ``polynomial_sincos``, with multiplies, adds and selects only
+  (fdlibm's algorithm)::
 
-with fdlibm's minimax coefficients, then the quadrant ``k mod 4`` picks (+-sin r, +-cos r).
-The error is within 1 ulp of |1| (2.2e-16 in float64 for |x| up to 1e6, 6e-8 in
-float32 up to 8e3; ``tests/test_trig.py`` checks it against NumPy); beyond that the
-reduction loses digits progressively, and far beyond the results are only bounded in
-[-1, 1], which is all a diverging rollout needs.  NaN and +-inf give NaN.
-The derivative is defined exactly (d sin = cos dx, d cos = -sin dx, with the library
-``jnp.sin``/``jnp.cos``), so Jacobians and Hessians of a model that uses it are those of
-the exact functions at the same points.
+      k = round(2 x / pi),   r = x - k pi/2   (pi/2 split in three parts, Cody-Waite),
+      sin r ~ r + r^3 P(r^2),   cos r ~ 1 - r^2/2 + r^4 Q(r^2)   on |r| <= pi/4,
+
+  with fdlibm's (float64) and Cephes' (float32) minimax coefficients, then the quadrant
+  ``k mod 4`` picks (+-sin r, +-cos r).  The error is within 1 ulp of 1 (2.2e-16 in
+  float64 for |x| up to 1e6, 6e-8 in float32 up to 8e3; ``tests/test_trig.py`` checks it
+  against NumPy); beyond that the reduction loses digits progressively, and far beyond the
+  results are only bounded in [-1, 1], which is all a diverging rollout needs.  NaN and
+  +-inf give NaN;
+- unbatched (a single rollout, DDP's forward passes, the plant) and differentiated
+  (every Jacobian and Hessian: d sin = cos dx, d cos = -sin dx), from ``jnp.sin`` and
+  ``jnp.cos``.  There the calls are few and cheaper than the polynomials, and a solver's
+  rollout is the same to the last bit as any other unbatched rollout of the model.
+
+The two agree to an ulp, so a batched and an unbatched rollout of the same controls can
+differ at rounding level (which a chaotic swing-up amplifies over many steps).
 """
 
 from __future__ import annotations
@@ -28,6 +36,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.custom_batching import custom_vmap
 
 # pi/2 = P1 + P2 + P3: P1 and P2 have 33 significant bits (k * P1, k * P2 exact for
 # |k| < 2**20), P3 the rest (fdlibm's pio2_1, pio2_2, pio2_2t).
@@ -63,9 +72,8 @@ def _horner(z, coefficients):
     return acc
 
 
-@jax.custom_jvp
-def sincos(x: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """``(sin x, cos x)`` elementwise, for a floating-point array ``x``."""
+def polynomial_sincos(x: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``(sin x, cos x)`` elementwise by the branch-free polynomials (module docstring)."""
     x = jnp.asarray(x)
     if not jnp.issubdtype(x.dtype, jnp.floating):
         x = x.astype(jnp.result_type(float))
@@ -84,10 +92,25 @@ def sincos(x: jax.Array) -> tuple[jax.Array, jax.Array]:
     return sin, cos
 
 
+def _library_sincos(x):
+    return jnp.sin(x), jnp.cos(x)
+
+
+@jax.custom_jvp
+@custom_vmap
+def sincos(x: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``(sin x, cos x)`` elementwise: the polynomials under ``vmap``, else the library."""
+    return _library_sincos(x)
+
+
+@sincos.def_vmap
+def _sincos_batched(axis_size, in_batched, x):
+    (batched,) = in_batched
+    return (polynomial_sincos if batched else _library_sincos)(x), (batched, batched)
+
+
 @sincos.defjvp
 def _sincos_jvp(primals, tangents):
-    """The values of ``sincos`` itself (a differentiated rollout is the same rollout to the
-    last bit), the derivatives from the library functions: they are evaluated at a few
-    points (knots x directions), where the scalar calls cost less than the polynomials."""
     (x,), (dx,) = primals, tangents
-    return sincos(x), (jnp.cos(x) * dx, -jnp.sin(x) * dx)
+    sin, cos = _library_sincos(x)
+    return (sin, cos), (cos * dx, -sin * dx)
