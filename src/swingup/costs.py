@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 import jax
 import jax.numpy as jnp
 
+from swingup.systems.trig import sincos
+
 
 def wrap_angle(a: jax.Array) -> jax.Array:
     """Wrap angles to [-pi, pi): a - 2 pi floor((a + pi) / 2 pi).
@@ -66,11 +68,14 @@ class TrackingCost:
         target = jnp.zeros_like(x) if self.target is None else jnp.asarray(self.target)
         e = state_error(x, target, self.angle_indices)
         angles = jnp.stack([e[i] for i in self.angle_indices]) if self.angle_indices else e[:0]
-        angle_cos = 0.0 if self.angle_cos is None else jnp.asarray(self.angle_cos)
+        if self.angle_cos is None:  # no cosines to evaluate (0 * cos would still cost them)
+            angle_cos = jnp.zeros((), e.dtype)
+        else:
+            angle_cos = jnp.sum(jnp.asarray(self.angle_cos) * (1.0 - sincos(angles)[1]))
         overshoot = jnp.abs(x[0] - target[0]) - self.cart_limit
         terms = {
             "state": jnp.sum(jnp.asarray(self.Q) * e**2),
-            "angle_cos": jnp.sum(angle_cos * (1.0 - jnp.cos(angles))),
+            "angle_cos": angle_cos,
             "cart_wall": self.cart_wall * jax.nn.relu(overshoot) ** 2,
         }
         if u is not None:
