@@ -479,3 +479,20 @@ def test_chunked_rollouts_equal_the_whole_batch(pendulum_problem, samples):
     for a, b in zip(chunked, whole, strict=True):
         assert a.shape == b.shape
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)
+
+
+def test_noise_in_chunks_is_standard_normal_and_not_repeated():
+    key = jax.random.key(7)
+    s = mppi.MPPISettings(rollout_chunk=256)
+    flat = mppi.sample_noise(key, s, (100, 10, 1), 1.0)
+    np.testing.assert_array_equal(flat, jax.random.normal(key, (100, 10, 1)))
+    noise = np.asarray(mppi.sample_noise(key, s, (1000, 50, 2), jnp.float32(1.0)))
+    assert noise.shape == (1000, 50, 2) and noise.dtype == np.float32
+    assert abs(noise.mean()) < 0.01 and abs(noise.std() - 1.0) < 0.01
+    chunks = noise[:768].reshape(3, 256, -1)  # the keys differ, so the chunks do
+    corr = np.corrcoef(chunks[0].ravel(), chunks[1].ravel())[0, 1]
+    assert not np.allclose(chunks[0], chunks[1]) and abs(corr) < 0.01
+    smooth = mppi.MPPISettings(rollout_chunk=256, noise_smoothing=0.9)
+    eps = np.asarray(mppi.sample_noise(key, smooth, (1000, 50, 1), 1.0))
+    lag1 = np.mean(eps[:, 1:, 0] * eps[:, :-1, 0])  # every chunk is filtered
+    assert lag1 == pytest.approx(0.9, abs=0.02) and eps.std() == pytest.approx(1.0, abs=0.02)

@@ -127,22 +127,43 @@ class Update(NamedTuple):
     effective_samples: jax.Array  # () 1 / sum w^2 (0 when no sample is finite)
 
 
+def _smoothed_normal(key: jax.Array, shape: tuple[int, int, int], dtype, beta) -> jax.Array:
+    """Standard normal (K, H, m), one flat draw reshaped (the same numbers as drawing
+    ``shape``; XLA:CPU generates it in a simple vectorised loop), low-pass filtered in time
+    by ``beta``: e_0 = w_0, e_t = beta e_(t-1) + sqrt(1 - beta^2) w_t.  The filter runs
+    only where ``beta != 0`` (a branch, as beta is traced): its scan over time cost
+    0.6 ms of an MPPI step at K = 4096, H = 50."""
+    white = jax.random.normal(key, (math.prod(shape),), dtype).reshape(shape)
+
+    def filtered(white):
+        def filt(prev, w):
+            e = beta * prev + jnp.sqrt(1.0 - beta**2) * w
+            return e, e
+
+        _, smooth = jax.lax.scan(filt, white[:, 0], jnp.swapaxes(white, 0, 1)[1:])
+        return jnp.concatenate([white[:, :1], jnp.swapaxes(smooth, 0, 1)], axis=1)
+
+    return jax.lax.cond(beta == 0.0, lambda w: w, filtered, white)
+
+
 def sample_noise(key: jax.Array, settings: MPPISettings, shape: tuple[int, int, int], sigma):
-    """Gaussian perturbations (K, H, m), low-pass filtered in time by ``noise_smoothing``.
+    """Gaussian perturbations (K, H, m) of standard deviation ``sigma``, low-pass filtered
+    in time by ``noise_smoothing`` (``_smoothed_normal``).
 
-    Drawn as one flat vector and reshaped (the same numbers as drawing ``shape``): XLA:CPU
-    generates a flat draw in a simple vectorised loop, not fused into its consumers
-    (MPPI K = 100 float32: 12 us less per step, K = 1024 at H = 50: 0.3 ms)."""
-    white = jax.random.normal(key, (math.prod(shape),), jnp.result_type(sigma)).reshape(shape)
-    beta = settings.noise_smoothing
-
-    def filt(prev, w):
-        e = beta * prev + jnp.sqrt(1.0 - beta**2) * w
-        return e, e
-
-    _, smooth = jax.lax.scan(filt, white[:, 0], jnp.swapaxes(white, 0, 1)[1:])
-    eps = jnp.concatenate([white[:, :1], jnp.swapaxes(smooth, 0, 1)], axis=1)
-    return eps * sigma
+    More than ``settings.rollout_chunk`` samples are drawn and filtered in chunks of that
+    many, one after another, with keys split from ``key`` (as the rollouts are): the
+    generator's and the filter's temporaries then stay in cache.  With the filter skipped
+    at beta = 0, K = 1024 / 4096 at H = 50, float32: 1.59 -> 1.33 ms and 6.37 -> 5.17 ms
+    per MPPI step (benchmarks/RESULTS.md)."""
+    (K, H, m), chunk = shape, settings.rollout_chunk
+    dtype, beta = jnp.result_type(sigma), settings.noise_smoothing
+    if K <= chunk:
+        return _smoothed_normal(key, shape, dtype, beta) * sigma
+    n = -(-K // chunk)
+    eps = jax.lax.map(
+        lambda k: _smoothed_normal(k, (chunk, H, m), dtype, beta), jax.random.split(key, n)
+    )
+    return eps.reshape(n * chunk, H, m)[:K] * sigma
 
 
 def error(problem: Problem, settings: MPPISettings, x: jax.Array) -> jax.Array:
