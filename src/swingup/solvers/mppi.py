@@ -77,8 +77,9 @@ class MPPISettings:
     """Sampling settings; shapes and switches static, everything else traced data.
 
     ``value_matrix`` (n, n) and ``lqr_gain`` (m, n) are optional arrays (None: unused);
-    ``handover`` needs both.  More than ``rollout_chunk`` samples are rolled out in chunks
-    of that many, one chunk after another (``rollouts``).
+    ``handover`` needs both.  More than ``rollout_chunk`` samples are drawn
+    (``sample_noise``) and rolled out (``rollouts``) in chunks of that many, one chunk
+    after another.
     """
 
     samples: int = field(default=100, metadata=dict(static=True))
