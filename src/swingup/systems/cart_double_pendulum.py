@@ -117,11 +117,16 @@ class CartDoublePendulum:
         f2 = m2 * L2 * g / 2
         return d1, d2, d3, d4, d5, d6, f1, f2
 
+    @staticmethod
+    def _cosines(x: jax.Array):
+        """cos th1, cos th2 and cos(th1 - th2) (from the difference formula, ``sincos``)."""
+        (s1, c1), (s2, c2) = sincos(x[2]), sincos(x[4])
+        return c1, c2, c1 * c2 + s1 * s2
+
     def mass_matrix(self, x: jax.Array) -> jax.Array:
         """D(q) of eq. (2), shape (3, 3), symmetric positive definite."""
         d1, d2, d3, d4, d5, d6, _, _ = self._coefficients()
-        th1, th2 = x[2], x[4]
-        c1, c2, c12 = jnp.cos(th1), jnp.cos(th2), jnp.cos(th1 - th2)
+        c1, c2, c12 = self._cosines(jnp.asarray(x))
         return jnp.array([[d1, d2 * c1, d3 * c2], [d2 * c1, d4, d5 * c12], [d3 * c2, d5 * c12, d6]])
 
     def ode(self, x: jax.Array, u) -> jax.Array:
@@ -146,9 +151,13 @@ class CartDoublePendulum:
         return jnp.stack([x[1], p_dd, th1_d, th1_dd, th2_d, th2_dd])
 
     def energy(self, x: jax.Array) -> jax.Array:
-        """Total mechanical energy E = 1/2 q_d^T D q_d + f1 cos th1 + f2 cos th2."""
+        """Total mechanical energy E = 1/2 q_d^T D q_d + f1 cos th1 + f2 cos th2, in scalars
+        (MPPI's energy shaping evaluates it per sample and step)."""
         x = jnp.asarray(x)
-        *_, f1, f2 = self._coefficients()
-        qd = x[jnp.array(self.velocity_indices)]
-        kinetic = 0.5 * qd @ self.mass_matrix(x) @ qd
-        return kinetic + f1 * jnp.cos(x[2]) + f2 * jnp.cos(x[4])
+        d1, d2, d3, d4, d5, d6, f1, f2 = self._coefficients()
+        c1, c2, c12 = self._cosines(x)
+        p_d, w1, w2 = x[1], x[3], x[5]
+        kinetic = 0.5 * (d1 * p_d**2 + d4 * w1**2 + d6 * w2**2) + (
+            d2 * c1 * p_d * w1 + d3 * c2 * p_d * w2 + d5 * c12 * w1 * w2
+        )
+        return kinetic + f1 * c1 + f2 * c2
