@@ -134,8 +134,9 @@ class CartDoublePendulum:
 
         Solves D q_dd = H u - C q_d - G in closed form (``_solve_sym3``), never an explicit
         inverse.  Written in scalars with cos(th1 - th2), sin(th1 - th2) from the angle
-        difference formulas: four transcendentals per call, and XLA fuses the whole
-        evaluation (and its derivatives) into a handful of kernels.
+        difference formulas: four transcendentals per call (``sincos``, vectorised under
+        ``vmap``), and XLA fuses the whole evaluation (and its derivatives) into a handful
+        of kernels.
         """
         x = jnp.asarray(x)
         force = jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,))[0]

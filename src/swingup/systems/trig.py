@@ -18,7 +18,7 @@ most of the step, and the float64 routine slows down 10x for arguments beyond ~1
 
   with fdlibm's (float64) and Cephes' (float32) minimax coefficients, then the quadrant
   ``k mod 4`` picks (+-sin r, +-cos r).  The error is within 1 ulp of 1 (2.2e-16 in
-  float64 for |x| up to 1e6, 6e-8 in float32 up to 8e3; ``tests/test_trig.py`` checks it
+  float64 for |x| up to 1e6, 1.2e-7 in float32 up to 8e3; ``tests/test_trig.py`` checks it
   against NumPy); beyond that the reduction loses digits progressively, and far beyond the
   results are only bounded in [-1, 1], which is all a diverging rollout needs.  NaN and
   +-inf give NaN;
