@@ -118,15 +118,15 @@ class CartDoublePendulum:
         return d1, d2, d3, d4, d5, d6, f1, f2
 
     @staticmethod
-    def _cosines(x: jax.Array):
-        """cos th1, cos th2 and cos(th1 - th2) (from the difference formula, ``sincos``)."""
+    def _trig(x: jax.Array):
+        """(sin, cos) of th1, th2 and th1 - th2, the last from the difference formulas."""
         (s1, c1), (s2, c2) = sincos(x[2]), sincos(x[4])
-        return c1, c2, c1 * c2 + s1 * s2
+        return (s1, c1), (s2, c2), (s1 * c2 - c1 * s2, c1 * c2 + s1 * s2)
 
     def mass_matrix(self, x: jax.Array) -> jax.Array:
         """D(q) of eq. (2), shape (3, 3), symmetric positive definite."""
         d1, d2, d3, d4, d5, d6, _, _ = self._coefficients()
-        c1, c2, c12 = self._cosines(jnp.asarray(x))
+        (_, c1), (_, c2), (_, c12) = self._trig(jnp.asarray(x))
         return jnp.array([[d1, d2 * c1, d3 * c2], [d2 * c1, d4, d5 * c12], [d3 * c2, d5 * c12, d6]])
 
     def ode(self, x: jax.Array, u) -> jax.Array:
@@ -141,9 +141,8 @@ class CartDoublePendulum:
         x = jnp.asarray(x)
         force = jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,))[0]
         d1, d2, d3, d4, d5, d6, f1, f2 = self._coefficients()
-        th1, th1_d, th2, th2_d = x[2], x[3], x[4], x[5]
-        (s1, c1), (s2, c2) = sincos(th1), sincos(th2)
-        s12, c12 = s1 * c2 - c1 * s2, c1 * c2 + s1 * s2
+        th1_d, th2_d = x[3], x[5]
+        (s1, c1), (s2, c2), (s12, c12) = self._trig(x)
         w1, w2 = th1_d**2, th2_d**2
         r0 = force + d2 * s1 * w1 + d3 * s2 * w2  # H u - C q_d - G, row by row
         r1 = f1 * s1 - d5 * s12 * w2
@@ -156,7 +155,7 @@ class CartDoublePendulum:
         (MPPI's energy shaping evaluates it per sample and step)."""
         x = jnp.asarray(x)
         d1, d2, d3, d4, d5, d6, f1, f2 = self._coefficients()
-        c1, c2, c12 = self._cosines(x)
+        (_, c1), (_, c2), (_, c12) = self._trig(x)
         p_d, w1, w2 = x[1], x[3], x[5]
         kinetic = 0.5 * (d1 * p_d**2 + d4 * w1**2 + d6 * w2**2) + (
             d2 * c1 * p_d * w1 + d3 * c2 * p_d * w2 + d5 * c12 * w1 * w2
