@@ -29,6 +29,7 @@ def test_bench_case_reports_every_figure():
         assert np.isfinite(r[key]) and r[key] > 0, key
     assert r["warm_p10_ms"] <= r["warm_median_ms"] <= r["warm_p90_ms"]
     assert r["iterations_median"] >= 1 and r["horizon"] == 10
+    assert r["closed_loop_finite"] is True
     assert set(r["breakdown_ms"]) == {
         "derivatives",
         "backward_pass",
@@ -141,12 +142,13 @@ def test_torch_model_matches_ours_and_pytorch_mppi_runs():
 
     from swingup import bench_compare as bc
 
-    step, running, terminal = bc._torch_pendulum(torch, torch.float64)
     rng = np.random.default_rng(1)
     x = rng.uniform(-2.0, 2.0, (50, 6))
     u = rng.uniform(-20.0, 20.0, (50, 1))
-    ours = jax.vmap(bc._plant().step)(jnp.asarray(x), jnp.asarray(u))
-    theirs = step(torch.tensor(x), torch.tensor(u)).numpy()
-    np.testing.assert_allclose(theirs, ours, rtol=1e-12, atol=1e-12)
+    for horizon in (10, 50):  # dt 0.05 and 0.01
+        step, running, terminal = bc._torch_pendulum(torch, torch.float64, bc.dt_for(horizon))
+        ours = jax.vmap(bc._plant(horizon).step)(jnp.asarray(x), jnp.asarray(u))
+        theirs = step(torch.tensor(x), torch.tensor(u)).numpy()
+        np.testing.assert_allclose(theirs, ours, rtol=1e-12, atol=1e-12)
     run = bc.pytorch_mppi_mpc(samples=32, horizon=5, steps=3, dtype="float32", threads=1)
-    assert np.all(run["times"] > 0)
+    assert np.all(run["times"] > 0) and run["finite"]

@@ -83,6 +83,36 @@ def test_semi_implicit_euler_updates_velocity_first(default_model, rng):
     np.testing.assert_allclose(semi_implicit_euler(default_model, x, u, dt), expected, rtol=1e-14)
 
 
+@pytest.mark.parametrize("name", sorted(METHODS))
+def test_derivative_barrier_changes_no_value_or_derivative(default_model, name, rng, monkeypatch):
+    """The integrators store the ODE's output behind an optimization barrier (a speed
+    measure for XLA:CPU): batched steps, Jacobians and Hessians equal those of the plain
+    formula."""
+    from swingup.systems import integrators
+
+    n = default_model.state_dim
+    xs = jnp.asarray(random_states(rng, 16))
+    us = jnp.asarray(rng.uniform(-5.0, 5.0, (16, 1)))
+    w = jnp.asarray(rng.normal(size=n))
+
+    def results():
+        method = INTEGRATORS[name]
+
+        def step_z(z):
+            return method(default_model, z[:n], z[n:], 0.05)
+
+        zs = jnp.concatenate([xs, us], axis=1)
+        batched = jax.jit(jax.vmap(step_z))(zs)
+        jac = jax.jit(jax.vmap(jax.jacfwd(step_z)))(zs)
+        hess = jax.jit(jax.vmap(jax.hessian(lambda z: w @ step_z(z))))(zs)
+        return batched, jac, hess
+
+    with_barrier = results()
+    monkeypatch.setattr(integrators, "derivative", lambda system, x, u: system.ode(x, u))
+    for got, plain in zip(with_barrier, results(), strict=True):
+        np.testing.assert_allclose(got, plain, rtol=1e-12, atol=1e-12)
+
+
 # ---- convergence order ------------------------------------------------------------------
 
 T_FINAL = 0.4

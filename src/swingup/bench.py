@@ -53,14 +53,16 @@ CASES = {
     "mppi-paper-K100-H10-f32": ("paper", {"controller": "mppi"}, "float32"),
     "ilqr-H50": ("paper", {"controller": "ilqr", "horizon": 50}, None),
     "ddp-H50": ("paper", {"controller": "ddp", "horizon": 50}, None),
+    # H = 50 MPPI at 10 ms steps, the paper's 0.5 s horizon: at 50 ms its closed loop from
+    # hanging runs away to NaN states (step 94), and the timings would be of NaN arithmetic.
     "mppi-K1024-H50-f32": (
         "paper",
-        {"controller": "mppi", "mppi.samples": 1024, "mppi.horizon": 50},
+        {"controller": "mppi", "mppi.samples": 1024, "mppi.horizon": 50, "dt": 0.01},
         "float32",
     ),
     "mppi-K4096-H50-f32": (
         "paper",
-        {"controller": "mppi", "mppi.samples": 4096, "mppi.horizon": 50},
+        {"controller": "mppi", "mppi.samples": 4096, "mppi.horizon": 50, "dt": 0.01},
         "float32",
     ),
 }
@@ -159,6 +161,7 @@ def bench_case(name: str, steps: int = 200, calls: int = 200) -> dict:
         "iterations_median": float(np.median(iterations[1:])),
         "per_iteration_ms": 1e3 * float(np.median(warm / np.maximum(iterations[1:], 1))),
         "episode_wall_s": wall,
+        "closed_loop_finite": bool(np.isfinite(np.asarray(run.states)).all()),
     }
     # A warm point: the state and plan halfway through the episode.
     k = steps // 2

@@ -291,8 +291,9 @@ def compare_crocoddyl(horizons=(10, 50), steps: int = 100) -> dict:
 # ---- pytorch_mppi ------------------------------------------------------------------------------
 
 
-def _torch_pendulum(torch, dtype):
-    """Batched torch versions of the model's semi-implicit Euler step and the paper cost."""
+def _torch_pendulum(torch, dtype, dt: float):
+    """Batched torch versions of the model's semi-implicit Euler step of ``dt`` and the
+    paper cost."""
     model = CartDoublePendulum()
     d1, d2, d3, d4, d5, d6, f1, f2 = (float(c) for c in model._coefficients())
     Q = torch.tensor(PAPER_Q, dtype=dtype)
@@ -307,8 +308,8 @@ def _torch_pendulum(torch, dtype):
         r1 = f1 * s1 - d5 * s12 * w2
         r2 = f2 * s2 + d5 * s12 * w1
         acc = _solve_sym3(d1, d2 * c1, d3 * c2, d4, d5 * c12, d6, r0, r1, r2)  # plain arithmetic
-        v = [pd + DT * acc[0], th1d + DT * acc[1], th2d + DT * acc[2]]
-        return torch.stack([p + DT * v[0], v[0], th1 + DT * v[1], v[1], th2 + DT * v[2], v[2]], -1)
+        v = [pd + dt * acc[0], th1d + dt * acc[1], th2d + dt * acc[2]]
+        return torch.stack([p + dt * v[0], v[0], th1 + dt * v[1], v[1], th2 + dt * v[2], v[2]], -1)
 
     def state_cost(x):
         e = x.clone()
@@ -331,7 +332,7 @@ def pytorch_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str, threads
 
     torch.set_num_threads(threads)
     tdtype = getattr(torch, dtype)
-    step, running, terminal = _torch_pendulum(torch, tdtype)
+    step, running, terminal = _torch_pendulum(torch, tdtype, dt_for(horizon))
     ctrl = MPPI(
         step,
         running,
@@ -343,16 +344,17 @@ def pytorch_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str, threads
         terminal_state_cost=terminal,
         lambda_=0.1,
     )
-    plant_step = jax.jit(lambda x, u: _plant().step(x, u))
+    plant_step = jax.jit(lambda x, u: _plant(horizon).step(x, u))
     x = np.asarray(X0, dtype=float)
-    times = []
+    times, finite = [], True
     for _ in range(steps):
         state = torch.tensor(x, dtype=tdtype)
         t0 = time.perf_counter()
         u = ctrl.command(state)
         times.append(time.perf_counter() - t0)
         x = np.asarray(plant_step(jnp.asarray(x), jnp.asarray(u.numpy(), dtype=float).reshape(1)))
-    return {"times": np.array(times)}
+        finite = finite and bool(np.isfinite(x).all())
+    return {"times": np.array(times), "finite": finite}
 
 
 def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str) -> dict:
@@ -362,26 +364,37 @@ def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str) -> dict
     from swingup.sim import simulate_timed
     from swingup.solvers.mppi import MPPISettings
 
-    problem = build_problem(apply_overrides(get_preset("paper"), {}), horizon)
+    config = apply_overrides(get_preset("paper"), {"dt": dt_for(horizon)})
+    problem = build_problem(config, horizon)
     settings = MPPISettings(samples=samples, sigma=80.0, temperature=0.1, dtype=dtype)
     controller = MPPIController(problem, settings)
-    run = simulate_timed(controller, _plant(), jnp.asarray(X0), steps, jax.random.key(0))
-    return {"times": np.asarray(run.solve_time), "compile_s": run.compile_time}
+    run = simulate_timed(controller, _plant(horizon), jnp.asarray(X0), steps, jax.random.key(0))
+    return {
+        "times": np.asarray(run.solve_time),
+        "compile_s": run.compile_time,
+        "finite": bool(np.isfinite(np.asarray(run.states)).all()),
+    }
 
 
 def compare_pytorch_mppi(cases=((100, 10), (1024, 50), (4096, 50)), steps: int = 60) -> dict:
-    """swingup MPPI vs pytorch_mppi at equal K and H (float32 both), warm MPC step.
+    """swingup MPPI vs pytorch_mppi at equal K and H (float32 both), warm MPC step, the
+    step length ``dt_for(H)`` on both sides, i.e. the paper's 0.5 s horizon as for
+    crocoddyl (at 50 ms the H = 50 closed loops run away: the cart 136 m off within 60
+    steps; the bench's episode from hanging reaches NaN states at step 94).
 
     pytorch_mppi runs with 1 and with 2 torch threads (on a busy 2-core machine two
     threads can be far slower); the ratio uses the faster of the two."""
     out = {}
     for K, H in cases:
-        ours = 1e3 * float(np.median(swingup_mppi_mpc(K, H, steps, "float32")["times"][1:]))
-        theirs = {  # two threads can be very slow on a busy machine: fewer steps
-            t: 1e3 * float(np.median(pytorch_mppi_mpc(K, H, n, "float32", t)["times"][1:]))
-            for t, n in ((1, steps), (2, min(steps, 10)))
+        run = swingup_mppi_mpc(K, H, steps, "float32")
+        ours = 1e3 * float(np.median(run["times"][1:]))
+        torch_runs = {  # two threads can be very slow on a busy machine: fewer steps
+            t: pytorch_mppi_mpc(K, H, n, "float32", t) for t, n in ((1, steps), (2, min(steps, 10)))
         }
+        theirs = {t: 1e3 * float(np.median(r["times"][1:])) for t, r in torch_runs.items()}
         out[f"K{K}-H{H}"] = {
+            "dt": dt_for(H),
+            "closed_loops_finite": run["finite"] and all(r["finite"] for r in torch_runs.values()),
             "swingup_warm_median_ms": ours,
             "pytorch_mppi_1_thread_warm_median_ms": theirs[1],
             "pytorch_mppi_2_threads_warm_median_ms": theirs[2],

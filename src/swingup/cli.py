@@ -1004,12 +1004,13 @@ def bench(
                 else f"{r['iterations_median']:g} it/step, {r['per_iteration_ms']:.3f} ms/it"
             )
             pieces = ", ".join(f"{k} {v:.3f}" for k, v in r["breakdown_ms"].items())
+            warning = "" if r["closed_loop_finite"] else "; WARNING: non-finite plant states"
             rows.append(
                 (
                     name,
                     f"{r['warm_median_ms']:.3f} ms (p10 {r['warm_p10_ms']:.3f}, p90 "
                     f"{r['warm_p90_ms']:.3f}); first {r['first_step_ms']:.1f} ms; "
-                    f"compile {r['compile_s']:.1f} s; {extra}; pieces [ms]: {pieces}",
+                    f"compile {r['compile_s']:.1f} s; {extra}; pieces [ms]: {pieces}{warning}",
                 )
             )
         _print_table("warm MPC step, median over the episode", rows)

@@ -22,9 +22,23 @@ import jax.numpy as jnp
 from swingup.errors import ConfigError
 
 
+def derivative(system, x, u):
+    """``system.ode(x, u)``, computed once per evaluation (behind an optimization barrier).
+
+    An ODE returns its components as one stacked vector.  XLA:CPU fuses the integrator's
+    arithmetic with the ODE and emits a fused stack element by element, each element with
+    its own copy of everything it depends on: the six components of the cart-pole's step
+    each re-evaluated the sines, cosines and the 3x3 solve.  The barrier makes XLA store
+    the derivative first.  The values are unchanged (bit for bit); the model step under
+    ``vmap`` took 12.0 -> 6.6 ns per sample in float32 on the development CPU
+    (benchmarks/RESULTS.md).  Differentiation and ``vmap`` keep the barrier.
+    """
+    return jax.lax.optimization_barrier(system.ode(x, u))
+
+
 def euler(system, x, u, dt):
     """Explicit Euler: x + dt f(x, u)."""
-    return x + dt * system.ode(x, u)
+    return x + dt * derivative(system, x, u)
 
 
 def semi_implicit_euler(system, x, u, dt):
@@ -34,7 +48,7 @@ def semi_implicit_euler(system, x, u, dt):
     q+ = q + dt v+.  Assembled entry by entry from the static index lists (no
     gather/scatter, which XLA cannot fuse).
     """
-    x_dot = system.ode(x, u)
+    x_dot = derivative(system, x, u)
     out = [x[i] for i in range(x.shape[0])]
     for p, v in zip(system.position_indices, system.velocity_indices, strict=True):
         out[v] = x[v] + dt * x_dot[v]
@@ -44,10 +58,10 @@ def semi_implicit_euler(system, x, u, dt):
 
 def rk4(system, x, u, dt):
     """Classical fourth-order Runge-Kutta with u held constant (zero-order hold)."""
-    k1 = system.ode(x, u)
-    k2 = system.ode(x + 0.5 * dt * k1, u)
-    k3 = system.ode(x + 0.5 * dt * k2, u)
-    k4 = system.ode(x + dt * k3, u)
+    k1 = derivative(system, x, u)
+    k2 = derivative(system, x + 0.5 * dt * k1, u)
+    k3 = derivative(system, x + 0.5 * dt * k2, u)
+    k4 = derivative(system, x + dt * k3, u)
     return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
