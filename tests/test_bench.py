@@ -134,6 +134,8 @@ def test_crocoddyl_solves_the_same_problem():
     row = bc.compare_crocoddyl(horizons=(10,), steps=5)["H10"]
     assert row["max_rel_cost_gap_ilqr_vs_fddp_warm"] < 1e-3
     assert row["ratio_crocoddyl_best_over_swingup_ilqr"] > 0
+    # the bare-loop replay repeats the closed loop's solves exactly
+    assert row["swingup_ilqr"]["replay_max_control_gap"] < 1e-9
 
 
 @needs_torch

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from swingup.xla_flags import OPTION, with_small_loop_threshold
+from swingup.xla_flags import OPTION, with_small_loop_threshold, with_vector_width
 
 
 @pytest.mark.parametrize(
@@ -25,6 +25,18 @@ from swingup.xla_flags import OPTION, with_small_loop_threshold
 )
 def test_threshold_is_added_once_and_never_overrides_the_user(flags, expected):
     assert with_small_loop_threshold(flags, 7) == expected
+
+
+@pytest.mark.parametrize(
+    "flags, expected",
+    [
+        ("", "--xla_cpu_prefer_vector_width=512"),
+        ("--xla_dump_to=/tmp/d", "--xla_dump_to=/tmp/d --xla_cpu_prefer_vector_width=512"),
+        ("--xla_cpu_prefer_vector_width=128", "--xla_cpu_prefer_vector_width=128"),
+    ],
+)
+def test_vector_width_is_added_once_and_never_overrides_the_user(flags, expected):
+    assert with_vector_width(flags) == expected
 
 
 _PROBE = """

@@ -229,38 +229,61 @@ def crocoddyl_mpc(
 
 
 def swingup_mpc(horizon: int, steps: int, second_order: bool) -> dict:
+    """swingup's iLQR / DDP closed loop on the shared problem (``simulate_timed``), then
+    the same controller timed again solving from the loop's states in a bare loop, as
+    crocoddyl is (no plant calls between the solves: those evict the solver's code and
+    data from the cache and cost swingup 20-60 us per step, benchmarks/RESULTS.md).  The
+    replay repeats the loop's solves exactly (same states, same warm starts)."""
     from swingup.control import DDPController
+    from swingup.control.realtime import CompiledStep
     from swingup.sim import simulate_timed
     from swingup.solvers.ddp import DDPSettings
 
     controller = DDPController(shared_problem(horizon), DDPSettings(50, second_order))
     plant = _plant(horizon)
     run = simulate_timed(controller, plant, jnp.asarray(X0), steps, jax.random.key(0))
+    states = np.asarray(run.states[:-1])
+    step = CompiledStep(controller, jnp.asarray(X0), jax.random.key(0))  # compiled already
+    replay, controls = [], []
+    for x in states:
+        t0 = time.perf_counter()
+        controls.append(step(x))
+        replay.append(time.perf_counter() - t0)
     return {
         "times": np.asarray(run.solve_time),
+        "replay_times": np.array(replay),
+        "replay_max_control_gap": float(np.max(np.abs(np.array(controls) - run.controls))),
         "iterations": np.asarray(run.info.iterations),
         "cost": np.asarray(run.info.cost),
         "compile_s": run.compile_time,
-        "states": np.asarray(run.states[:-1]),
+        "states": states,
     }
 
 
 def _summary(run: dict) -> dict:
-    warm = run["times"][1:]
+    """Warm-step figures of a run: ``times`` timed the solver in a loop of solves alone
+    (crocoddyl, swingup's replay), ``closed_loop_*`` inside swingup's closed loop."""
+    bare = run.get("replay_times", run["times"])[1:]
     it = run["iterations"][1:]
-    return {
-        "warm_median_ms": 1e3 * float(np.median(warm)),
-        "warm_p10_ms": 1e3 * float(np.percentile(warm, 10)),
-        "warm_p90_ms": 1e3 * float(np.percentile(warm, 90)),
+    out = {
+        "warm_median_ms": 1e3 * float(np.median(bare)),
+        "warm_p10_ms": 1e3 * float(np.percentile(bare, 10)),
+        "warm_p90_ms": 1e3 * float(np.percentile(bare, 90)),
         "iterations_median": float(np.median(it)),
-        "per_iteration_ms": 1e3 * float(np.median(warm / np.maximum(it, 1))),
+        "per_iteration_ms": 1e3 * float(np.median(bare / np.maximum(it, 1))),
         "final_step_cost": float(run["cost"][-1]),
     }
+    if "replay_times" in run:
+        out["closed_loop_warm_median_ms"] = 1e3 * float(np.median(run["times"][1:]))
+        out["replay_max_control_gap"] = run["replay_max_control_gap"]
+    return out
 
 
 def compare_crocoddyl(horizons=(10, 50), steps: int = 100) -> dict:
-    """swingup iLQR / DDP vs crocoddyl BoxFDDP / BoxDDP, warm MPC step, same process, on
-    the states of swingup's iLQR closed loop (its DDP runs its own loop from the same x0)."""
+    """swingup iLQR / DDP vs crocoddyl FDDP / DDP, warm MPC step, same process, on the
+    states of swingup's iLQR closed loop (its DDP runs its own loop from the same x0).
+    Both sides are timed solving from those states in a bare loop (``swingup_mpc``); the
+    ``closed_loop`` ratios use swingup's times inside its closed loop instead."""
     out = {}
     for H in horizons:
         ilqr = swingup_mpc(H, steps, False)
@@ -284,6 +307,10 @@ def compare_crocoddyl(horizons=(10, 50), steps: int = 100) -> dict:
         row["ratio_crocoddyl_best_over_swingup_ddp"] = (
             best_croc / row["swingup_ddp"]["warm_median_ms"]
         )
+        for name in ("ilqr", "ddp"):
+            row[f"ratio_crocoddyl_best_over_swingup_{name}_closed_loop"] = (
+                best_croc / row[f"swingup_{name}"]["closed_loop_warm_median_ms"]
+            )
         out[f"H{H}"] = row
     return out
 

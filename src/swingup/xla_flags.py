@@ -1,5 +1,5 @@
-"""XLA:CPU options for swingup's programs: small loops compiled as single kernels, and
-synchronous dispatch.
+"""XLA:CPU options for swingup's programs: small loops compiled as single kernels, wide
+vectors, and synchronous dispatch.
 
 swingup's solvers are loops of tiny operations: a warm iLQR iteration at H = 10 is about
 340 XLA:CPU kernels (benchmarks/RESULTS.md).  XLA's CPU runtime launches each kernel on
@@ -7,7 +7,11 @@ its own, except inside a *small* while loop, which it compiles into one function
 (``SmallWhileLoopHoistingPass``: loops whose bytes accessed are below
 ``xla_cpu_small_while_loop_byte_threshold``, 1024 by default, a size no DDP loop fits).
 ``apply()`` raises that threshold through ``XLA_FLAGS`` (``--xla_backend_extra_options``),
-so the DDP sweeps, line searches and rollouts run as single kernels.
+so the DDP sweeps, line searches and rollouts run as single kernels.  It also asks
+LLVM for 512-bit vectors (``--xla_cpu_prefer_vector_width=512``; XLA's default is 256):
+on a CPU with AVX-512 the batched model step of MPPI then takes 16 float32 samples per
+instruction (MPPI K = 100 float32 0.046 -> 0.039 ms, K = 4096 3.9 -> 3.6 ms per step on
+the development CPU, benchmarks/RESULTS.md); elsewhere LLVM keeps the widest legal width.
 
 ``apply_jax_config()`` turns JAX's asynchronous CPU dispatch off
 (``jax_cpu_enable_async_dispatch``): a call then runs on the calling thread instead of
@@ -28,6 +32,7 @@ OPTION = "xla_cpu_small_while_loop_byte_threshold"
 EXTRA_OPTIONS = "--xla_backend_extra_options="
 #: Bytes (2 MiB): measured best of 1 KiB..1 GiB on the default and paper presets.
 SMALL_LOOP_BYTES = 1 << 21
+VECTOR_WIDTH = "xla_cpu_prefer_vector_width"
 
 
 def with_small_loop_threshold(flags: str, threshold: int = SMALL_LOOP_BYTES) -> str:
@@ -45,6 +50,13 @@ def with_small_loop_threshold(flags: str, threshold: int = SMALL_LOOP_BYTES) -> 
     return " ".join([*tokens, EXTRA_OPTIONS + setting])
 
 
+def with_vector_width(flags: str, bits: int = 512) -> str:
+    """``flags`` with ``--xla_cpu_prefer_vector_width=bits`` added, unless it names one."""
+    if VECTOR_WIDTH in flags:
+        return flags
+    return " ".join([*flags.split(), f"--{VECTOR_WIDTH}={bits}"])
+
+
 def enabled() -> bool:
     return os.environ.get("SWINGUP_XLA_DEFAULTS", "1") != "0"
 
@@ -52,7 +64,8 @@ def enabled() -> bool:
 def apply() -> None:
     """Set ``XLA_FLAGS`` for this process (see the module docstring)."""
     if enabled():
-        os.environ["XLA_FLAGS"] = with_small_loop_threshold(os.environ.get("XLA_FLAGS", ""))
+        flags = with_small_loop_threshold(os.environ.get("XLA_FLAGS", ""))
+        os.environ["XLA_FLAGS"] = with_vector_width(flags)
 
 
 def apply_jax_config() -> None:
