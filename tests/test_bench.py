@@ -152,5 +152,8 @@ def test_torch_model_matches_ours_and_pytorch_mppi_runs():
         ours = jax.vmap(bc._plant(horizon).step)(jnp.asarray(x), jnp.asarray(u))
         theirs = step(torch.tensor(x), torch.tensor(u)).numpy()
         np.testing.assert_allclose(theirs, ours, rtol=1e-12, atol=1e-12)
-    run = bc.pytorch_mppi_mpc(samples=32, horizon=5, steps=3, dtype="float32", threads=1)
+    states = np.tile(np.asarray(bc.X0), (3, 1))
+    run = bc.pytorch_mppi_mpc(samples=32, horizon=5, states=states, dtype="float32", threads=1)
     assert np.all(run["times"] > 0) and run["finite"]
+    ours = bc.swingup_mppi_mpc(samples=32, horizon=5, steps=4, dtype="float32")
+    assert ours["finite"] and ours["replay_max_control_gap"] < 1e-6  # the same solves again

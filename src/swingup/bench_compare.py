@@ -228,20 +228,16 @@ def crocoddyl_mpc(
     return {"times": np.array(times), "iterations": np.array(iterations), "cost": costs}
 
 
-def swingup_mpc(horizon: int, steps: int, second_order: bool) -> dict:
-    """swingup's iLQR / DDP closed loop on the shared problem (``simulate_timed``), then
-    the same controller timed again solving from the loop's states in a bare loop, as
-    crocoddyl is (no plant calls between the solves: those evict the solver's code and
-    data from the cache and cost swingup 20-60 us per step, benchmarks/RESULTS.md).  The
-    replay repeats the loop's solves exactly (same states, same warm starts)."""
-    from swingup.control import DDPController
+def _closed_loop_and_replay(controller, horizon: int, steps: int) -> dict:
+    """swingup's closed loop on the shared plant (``simulate_timed``), then the same
+    controller timed again solving from the loop's states in a bare loop, as the other
+    tools are (no plant calls between the solves: those evict the solver's code and data
+    from the cache and cost swingup 20-60 us per step, benchmarks/RESULTS.md).  The replay
+    repeats the loop's solves exactly (same states, same warm starts and keys)."""
     from swingup.control.realtime import CompiledStep
     from swingup.sim import simulate_timed
-    from swingup.solvers.ddp import DDPSettings
 
-    controller = DDPController(shared_problem(horizon), DDPSettings(50, second_order))
-    plant = _plant(horizon)
-    run = simulate_timed(controller, plant, jnp.asarray(X0), steps, jax.random.key(0))
+    run = simulate_timed(controller, _plant(horizon), jnp.asarray(X0), steps, jax.random.key(0))
     states = np.asarray(run.states[:-1])
     step = CompiledStep(controller, jnp.asarray(X0), jax.random.key(0))  # compiled already
     replay, controls = [], []
@@ -257,7 +253,17 @@ def swingup_mpc(horizon: int, steps: int, second_order: bool) -> dict:
         "cost": np.asarray(run.info.cost),
         "compile_s": run.compile_time,
         "states": states,
+        "finite": bool(np.isfinite(np.asarray(run.states)).all()),
     }
+
+
+def swingup_mpc(horizon: int, steps: int, second_order: bool) -> dict:
+    """swingup's iLQR / DDP on the shared problem (``_closed_loop_and_replay``)."""
+    from swingup.control import DDPController
+    from swingup.solvers.ddp import DDPSettings
+
+    controller = DDPController(shared_problem(horizon), DDPSettings(50, second_order))
+    return _closed_loop_and_replay(controller, horizon, steps)
 
 
 def _summary(run: dict) -> dict:
@@ -352,8 +358,11 @@ def _torch_pendulum(torch, dtype, dt: float):
     return step, running, terminal
 
 
-def pytorch_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str, threads: int) -> dict:
-    """pytorch_mppi's ``command`` in a receding-horizon loop on our plant."""
+def pytorch_mppi_mpc(
+    samples: int, horizon: int, states: np.ndarray, dtype: str, threads: int
+) -> dict:
+    """pytorch_mppi's ``command`` from each of ``states`` in turn (swingup's closed-loop
+    states, as for crocoddyl), its own warm start shifted between the calls."""
     import torch
     from pytorch_mppi import MPPI
 
@@ -371,58 +380,54 @@ def pytorch_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str, threads
         terminal_state_cost=terminal,
         lambda_=0.1,
     )
-    plant_step = jax.jit(lambda x, u: _plant(horizon).step(x, u))
-    x = np.asarray(X0, dtype=float)
     times, finite = [], True
-    for _ in range(steps):
+    for x in states:
         state = torch.tensor(x, dtype=tdtype)
         t0 = time.perf_counter()
         u = ctrl.command(state)
         times.append(time.perf_counter() - t0)
-        x = np.asarray(plant_step(jnp.asarray(x), jnp.asarray(u.numpy(), dtype=float).reshape(1)))
-        finite = finite and bool(np.isfinite(x).all())
+        finite = finite and bool(torch.isfinite(u).all())
     return {"times": np.array(times), "finite": finite}
 
 
 def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str) -> dict:
+    """swingup's MPPI on the paper's problem at ``dt_for(horizon)``
+    (``_closed_loop_and_replay``)."""
     from swingup.config import apply_overrides
     from swingup.control import MPPIController
     from swingup.experiments import build_problem, get_preset
-    from swingup.sim import simulate_timed
     from swingup.solvers.mppi import MPPISettings
 
     config = apply_overrides(get_preset("paper"), {"dt": dt_for(horizon)})
     problem = build_problem(config, horizon)
     settings = MPPISettings(samples=samples, sigma=80.0, temperature=0.1, dtype=dtype)
-    controller = MPPIController(problem, settings)
-    run = simulate_timed(controller, _plant(horizon), jnp.asarray(X0), steps, jax.random.key(0))
-    return {
-        "times": np.asarray(run.solve_time),
-        "compile_s": run.compile_time,
-        "finite": bool(np.isfinite(np.asarray(run.states)).all()),
-    }
+    return _closed_loop_and_replay(MPPIController(problem, settings), horizon, steps)
 
 
 def compare_pytorch_mppi(cases=((100, 10), (1024, 50), (4096, 50)), steps: int = 60) -> dict:
-    """swingup MPPI vs pytorch_mppi at equal K and H (float32 both), warm MPC step, the
-    step length ``dt_for(H)`` on both sides, i.e. the paper's 0.5 s horizon as for
-    crocoddyl (at 50 ms the H = 50 closed loops run away: the cart 136 m off within 60
-    steps; the bench's episode from hanging reaches NaN states at step 94).
+    """swingup MPPI vs pytorch_mppi at equal K and H (float32 both), warm MPC step: both
+    solve from the states of swingup's closed loop in a bare loop (``dt_for(H)``, i.e. the
+    paper's 0.5 s horizon, as for crocoddyl: at 50 ms the H = 50 closed loops run away,
+    the cart 136 m off within 60 steps, and pytorch_mppi's own closed loop at K = 100 ran
+    to NaN states, so its times were of NaN arithmetic).
 
     pytorch_mppi runs with 1 and with 2 torch threads (on a busy 2-core machine two
     threads can be far slower); the ratio uses the faster of the two."""
     out = {}
     for K, H in cases:
         run = swingup_mppi_mpc(K, H, steps, "float32")
-        ours = 1e3 * float(np.median(run["times"][1:]))
+        ours = 1e3 * float(np.median(run["replay_times"][1:]))
         torch_runs = {  # two threads can be very slow on a busy machine: fewer steps
-            t: pytorch_mppi_mpc(K, H, n, "float32", t) for t, n in ((1, steps), (2, min(steps, 10)))
+            t: pytorch_mppi_mpc(K, H, run["states"][:n], "float32", t)
+            for t, n in ((1, steps), (2, min(steps, 10)))
         }
         theirs = {t: 1e3 * float(np.median(r["times"][1:])) for t, r in torch_runs.items()}
         out[f"K{K}-H{H}"] = {
             "dt": dt_for(H),
-            "closed_loops_finite": run["finite"] and all(r["finite"] for r in torch_runs.values()),
+            "swingup_closed_loop_finite": run["finite"],
+            "pytorch_mppi_controls_finite": all(r["finite"] for r in torch_runs.values()),
             "swingup_warm_median_ms": ours,
+            "swingup_closed_loop_warm_median_ms": 1e3 * float(np.median(run["times"][1:])),
             "pytorch_mppi_1_thread_warm_median_ms": theirs[1],
             "pytorch_mppi_2_threads_warm_median_ms": theirs[2],
             "ratio_pytorch_mppi_over_swingup": min(theirs.values()) / ours,
