@@ -379,6 +379,7 @@ def pytorch_mppi_mpc(
         device="cpu",
         terminal_state_cost=terminal,
         lambda_=0.1,
+        U_init=torch.zeros(horizon, 1, dtype=tdtype),  # as swingup's (default: a random draw)
     )
     times, finite = [], True
     for x in states:
@@ -409,7 +410,10 @@ def compare_pytorch_mppi(cases=((100, 10), (1024, 50), (4096, 50)), steps: int =
     solve from the states of swingup's closed loop in a bare loop (``dt_for(H)``, i.e. the
     paper's 0.5 s horizon, as for crocoddyl: at 50 ms the H = 50 closed loops run away,
     the cart 136 m off within 60 steps, and pytorch_mppi's own closed loop at K = 100 ran
-    to NaN states, so its times were of NaN arithmetic).
+    to NaN states, so its times were of NaN arithmetic).  ``pytorch_mppi_controls_finite``
+    is False where pytorch_mppi returned a NaN control: at σ = 80 N some samples overflow
+    float32 and its weights do not exclude their NaN costs (swingup gives them weight 0);
+    it still simulates and weighs all K samples, so its time is that of the full solve.
 
     pytorch_mppi runs with 1 and with 2 torch threads (on a busy 2-core machine two
     threads can be far slower); the ratio uses the faster of the two."""
