@@ -225,3 +225,12 @@ def test_ctrl_c_exits_130_without_results(cli, tmp_path, monkeypatch):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "interrupted" in lines[0]
     assert not out.exists()
+
+
+def test_tables_print_brackets_literally(capsys):
+    """Table cells are plain text: units in brackets are not taken for rich markup."""
+    from swingup.cli import _print_table
+
+    _print_table("title [x]", [("pieces [ms]", "sampling [ms] 0.1")])
+    out = capsys.readouterr().out
+    assert "title [x]" in out and "pieces [ms]" in out and "sampling [ms] 0.1" in out

@@ -396,12 +396,13 @@ def summary_rows(metrics: dict[str, Any]) -> list[tuple[str, str]]:
 
 def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
     from rich.table import Table
+    from rich.text import Text
 
     table = Table(show_header=False)
     table.add_column(style="bold")
     table.add_column(justify="right")
     for label, value in rows:
-        table.add_row(label, value)
+        table.add_row(Text(label), Text(value))  # plain text: "[ms]" is not markup
     console = _stdout_console()
     console.print(title, markup=False, highlight=False)
     console.print(table)
