@@ -35,6 +35,11 @@ pytorch_mppi gets the paper's MPPI problem (tracking cost with wrapped angles) w
 batched torch; its running cost is evaluated at the state *after* each step, so its
 terminal cost is (s - 1) times the state cost and the total differs from ours by the
 constant cost of x0 only (the same weights).
+
+Timing protocol: every tool solves from the states of swingup's closed loop one after
+another in a bare loop, warm-starting from its own previous solution; swingup replays its
+loop's solves the same way (``_closed_loop_and_replay``), and its times inside the closed
+loop are reported beside them.
 """
 
 from __future__ import annotations
