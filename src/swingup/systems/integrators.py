@@ -29,9 +29,10 @@ def derivative(system, x, u):
     arithmetic with the ODE and emits a fused stack element by element, each element with
     its own copy of everything it depends on: the six components of the cart-pole's step
     each re-evaluated the sines, cosines and the 3x3 solve.  The barrier makes XLA store
-    the derivative first.  The values are unchanged (bit for bit); the model step under
-    ``vmap`` took 12.0 -> 6.6 ns per sample in float32 on the development CPU
-    (benchmarks/RESULTS.md).  Differentiation and ``vmap`` keep the barrier.
+    the derivative first.  The values are unchanged up to rounding (XLA may contract
+    multiply-adds differently around the barrier); the model step under ``vmap`` took
+    12.0 -> 6.6 ns per sample in float32 on the development CPU (benchmarks/RESULTS.md).
+    Differentiation and ``vmap`` keep the barrier.
     """
     return jax.lax.optimization_barrier(system.ode(x, u))
 
