@@ -194,7 +194,7 @@ def crocoddyl_problem(horizon: int, x0_relative: np.ndarray):
     return problem
 
 
-def _plant(horizon: int = 10):
+def _plant(horizon: int):
     return Discretization(CartDoublePendulum(), dt_for(horizon), "semi_implicit_euler")
 
 
