@@ -25,7 +25,7 @@ from swingup.experiments.presets import get_preset
 from swingup.metrics import goal_error
 from swingup.problem import Problem
 from swingup.sim import simulate
-from swingup.solvers import mppi
+from swingup.solvers import mppi, threefry
 from swingup.solvers.lqr import lqr_gains, lqr_rollout
 from swingup.solvers.lqr_terminal import dare, lqr_at_target, region_level
 from swingup.status import Status
@@ -481,18 +481,21 @@ def test_chunked_rollouts_equal_the_whole_batch(pendulum_problem, samples):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)
 
 
-def test_noise_in_chunks_is_standard_normal_and_not_repeated():
+def test_noise_is_standard_normal_scaled_and_filtered():
     key = jax.random.key(7)
-    s = mppi.MPPISettings(rollout_chunk=256)
-    flat = mppi.sample_noise(key, s, (100, 10, 1), 1.0)
-    np.testing.assert_array_equal(flat, jax.random.normal(key, (100, 10, 1)))
+    s = mppi.MPPISettings()
+    flat = mppi.sample_noise(key, s, (100, 10, 1), 2.0)
+    words = threefry.key_words(key)
+    np.testing.assert_array_equal(
+        flat, 2.0 * threefry.standard_normal(words, (100, 10, 1), "float64")
+    )
     noise = np.asarray(mppi.sample_noise(key, s, (1000, 50, 2), jnp.float32(1.0)))
     assert noise.shape == (1000, 50, 2) and noise.dtype == np.float32
     assert abs(noise.mean()) < 0.01 and abs(noise.std() - 1.0) < 0.01
-    chunks = noise[:768].reshape(3, 256, -1)  # the keys differ, so the chunks do
-    corr = np.corrcoef(chunks[0].ravel(), chunks[1].ravel())[0, 1]
-    assert not np.allclose(chunks[0], chunks[1]) and abs(corr) < 0.01
-    smooth = mppi.MPPISettings(rollout_chunk=256, noise_smoothing=0.9)
-    eps = np.asarray(mppi.sample_noise(key, smooth, (1000, 50, 1), 1.0))
-    lag1 = np.mean(eps[:, 1:, 0] * eps[:, :-1, 0])  # every chunk is filtered
-    assert lag1 == pytest.approx(0.9, abs=0.02) and eps.std() == pytest.approx(1.0, abs=0.02)
+    corr = np.corrcoef(noise[:500].ravel(), noise[500:].ravel())[0, 1]  # samples differ
+    assert abs(corr) < 0.01
+    smooth = mppi.MPPISettings(noise_smoothing=0.9)
+    eps = np.asarray(mppi.sample_noise(key, smooth, (4000, 50, 1), 1.0))
+    # AR(1) with rho = 0.9: the lag-1 estimate's standard error is ~0.01 here
+    lag1 = np.mean(eps[:, 1:, 0] * eps[:, :-1, 0])
+    assert lag1 == pytest.approx(0.9, abs=0.03) and eps.std() == pytest.approx(1.0, abs=0.03)

@@ -58,7 +58,6 @@ Example
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -67,6 +66,7 @@ import jax.numpy as jnp
 
 from swingup.errors import ConfigError
 from swingup.problem import Problem
+from swingup.solvers import threefry
 from swingup.solvers.lqr_terminal import error_of, target_of
 from swingup.status import Status
 
@@ -77,9 +77,8 @@ class MPPISettings:
     """Sampling settings; shapes and switches static, everything else traced data.
 
     ``value_matrix`` (n, n) and ``lqr_gain`` (m, n) are optional arrays (None: unused);
-    ``handover`` needs both.  More than ``rollout_chunk`` samples are drawn
-    (``sample_noise``) and rolled out (``rollouts``) in chunks of that many, one chunk
-    after another.
+    ``handover`` needs both.  More than ``rollout_chunk`` samples are rolled out
+    (``rollouts``) in chunks of that many, one chunk after another.
     """
 
     samples: int = field(default=100, metadata=dict(static=True))
@@ -128,13 +127,13 @@ class Update(NamedTuple):
     effective_samples: jax.Array  # () 1 / sum w^2 (0 when no sample is finite)
 
 
-def _smoothed_normal(key: jax.Array, shape: tuple[int, int, int], dtype, beta) -> jax.Array:
-    """Standard normal (K, H, m), one flat draw reshaped (the same numbers as drawing
-    ``shape``; XLA:CPU generates it in a simple vectorised loop), low-pass filtered in time
-    by ``beta``: e_0 = w_0, e_t = beta e_(t-1) + sqrt(1 - beta^2) w_t.  The filter runs
-    only where ``beta != 0`` (a branch, as beta is traced): its scan over time cost
-    0.6 ms of an MPPI step at K = 4096, H = 50."""
-    white = jax.random.normal(key, (math.prod(shape),), dtype).reshape(shape)
+def _smoothed_normal(key: jax.Array, shape: tuple[int, int, int], dtype, beta):
+    """Standard normal (K, H, m) for ``key`` (``threefry.standard_normal``), low-pass
+    filtered in time by ``beta``:
+    e_0 = w_0, e_t = beta e_(t-1) + sqrt(1 - beta^2) w_t.  The filter runs only where
+    ``beta != 0`` (a branch, as beta is traced): its scan over time cost 0.6 ms of an MPPI
+    step at K = 4096, H = 50."""
+    white = threefry.standard_normal(threefry.key_words(key), shape, dtype)
 
     def filtered(white):
         def filt(prev, w):
@@ -148,23 +147,16 @@ def _smoothed_normal(key: jax.Array, shape: tuple[int, int, int], dtype, beta) -
 
 
 def sample_noise(key: jax.Array, settings: MPPISettings, shape: tuple[int, int, int], sigma):
-    """Gaussian perturbations (K, H, m) of standard deviation ``sigma``, low-pass filtered
-    in time by ``noise_smoothing`` (``_smoothed_normal``).
+    """Gaussian perturbations (K, H, m) of standard deviation ``sigma`` (float32 or
+    float64), low-pass filtered in time by ``noise_smoothing`` (``_smoothed_normal``).
 
-    More than ``settings.rollout_chunk`` samples are drawn and filtered in chunks of that
-    many, one after another, with keys split from ``key`` (as the rollouts are): the
-    generator's and the filter's temporaries then stay in cache.  With the filter skipped
-    at beta = 0, K = 1024 / 4096 at H = 50, float32: 1.59 -> 1.33 ms and 6.37 -> 5.17 ms
-    per MPPI step (benchmarks/RESULTS.md)."""
-    (K, H, m), chunk = shape, settings.rollout_chunk
-    dtype, beta = jnp.result_type(sigma), settings.noise_smoothing
-    if K <= chunk:
-        return _smoothed_normal(key, shape, dtype, beta) * sigma
-    n = -(-K // chunk)
-    eps = jax.lax.map(
-        lambda k: _smoothed_normal(k, (chunk, H, m), dtype, beta), jax.random.split(key, n)
-    )
-    return eps.reshape(n * chunk, H, m)[:K] * sigma
+    The numbers come from ``threefry.standard_normal`` in one draw: the written-out hash
+    needs no temporaries, so XLA computes the whole draw in one vectorised loop.  (Drawn
+    in chunks inside ``lax.map``, the loop writes each chunk into the result in place, and
+    XLA:CPU does not vectorise such in-place loops: erfinv cost 6 ns per number there
+    against 1.8 ns, benchmarks/RESULTS.md.)"""
+    dtype = jnp.result_type(sigma)
+    return _smoothed_normal(key, shape, dtype, settings.noise_smoothing) * sigma
 
 
 def error(problem: Problem, settings: MPPISettings, x: jax.Array) -> jax.Array:
@@ -249,6 +241,8 @@ def rollout_costs(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: j
     zero = jnp.zeros(K, dtype=x0.dtype)
     (x, total), applied = jax.lax.scan(tick, (x, zero), jnp.swapaxes(vs, 0, 1))
     costs = total + jax.vmap(lambda z: terminal_cost(problem, settings, z))(x)
+    # Without the hand-over the applied controls are ``vs``: not stacking them saves a
+    # store per sample-step and a transposed copy.
     return costs, jnp.swapaxes(applied, 0, 1)
 
 
@@ -263,10 +257,14 @@ def rollouts(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: jax.Ar
         return rollout_costs(problem, settings, x0, vs)
     n = -(-K // chunk)
     padded = jnp.concatenate([vs, jnp.zeros((n * chunk - K, *vs.shape[1:]), vs.dtype)])
-    costs, applied = jax.lax.map(
-        lambda v: rollout_costs(problem, settings, x0, v), padded.reshape(n, chunk, *vs.shape[1:])
-    )
-    return costs.reshape(n * chunk)[:K], applied.reshape(n * chunk, *vs.shape[1:])[:K]
+
+    def chunk_costs(v):
+        costs, applied = rollout_costs(problem, settings, x0, v)
+        return costs, applied
+
+    costs, applied = jax.lax.map(chunk_costs, padded.reshape(n, chunk, *vs.shape[1:]))
+    costs = costs.reshape(n * chunk)[:K]
+    return costs, applied.reshape(n * chunk, *vs.shape[1:])[:K]
 
 
 def update(

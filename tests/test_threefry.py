@@ -1,0 +1,61 @@
+"""The written-out Threefry hash and the Gaussian draws built on it."""
+
+import jax
+import jax.extend as jex
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import stats
+
+import swingup  # noqa: F401  (float64 on)
+from swingup.solvers import threefry
+
+
+def test_hash_equals_jax_threefry_word_for_word():
+    rng = np.random.default_rng(0)
+    edges = np.array([0, 1, 2**31, 2**32 - 1], dtype=np.uint32)
+    for key in [
+        *rng.integers(0, 2**32, (3, 2), dtype=np.uint32),
+        np.array([2**32 - 1, 0], np.uint32),
+    ]:
+        x = np.concatenate([edges, rng.integers(0, 2**32, 1000, dtype=np.uint32)])
+        y = rng.permutation(x)
+        ours = jax.jit(threefry.threefry2x32)(jnp.asarray(key), x, y)
+        theirs = jex.random.threefry_2x32(jnp.asarray(key), jnp.concatenate([x, y]))
+        np.testing.assert_array_equal(jnp.concatenate(ours), theirs)
+
+
+@pytest.mark.parametrize("dtype", [jnp.float32, jnp.float64])
+def test_draws_are_standard_normal(dtype):
+    words = threefry.key_words(jax.random.key(11))
+    z = np.asarray(
+        jax.jit(threefry.standard_normal, static_argnums=(1, 2))(words, (401, 250), dtype)
+    )
+    assert z.shape == (401, 250) and z.dtype == dtype and np.all(np.isfinite(z))
+    assert stats.kstest(z.ravel(), "norm").pvalue > 1e-3
+    assert abs(z.mean()) < 5 / np.sqrt(z.size) and abs(z.std() - 1) < 5 / np.sqrt(2 * z.size)
+    # neighbours in the output (both words of a hash, consecutive counters) are uncorrelated
+    flat = z.ravel()
+    for lag in (1, z.size // 2):
+        assert abs(np.corrcoef(flat[:-lag], flat[lag:])[0, 1]) < 5 / np.sqrt(z.size - lag)
+
+
+def test_keys_give_reproducible_independent_draws():
+    words = threefry.key_words(jax.random.key(3))
+    draw = jax.jit(threefry.standard_normal, static_argnums=(1, 2))
+    a = np.asarray(draw(words, (50_000,), jnp.float32))
+    np.testing.assert_array_equal(a, draw(words, (50_000,), jnp.float32))
+    for other in (jax.random.key(4), jax.random.split(jax.random.key(3))[0]):
+        b = np.asarray(draw(threefry.key_words(other), (50_000,), jnp.float32))
+        assert np.mean(a == b) < 1e-3
+        assert abs(np.corrcoef(a, b)[0, 1]) < 0.02
+    # the hash key is drawn from the JAX key, not the words jax.random hashes with
+    assert np.all(np.asarray(words) != np.asarray(jax.random.key_data(jax.random.key(3))))
+    # any key implementation gives hash words
+    rbg = threefry.key_words(jax.random.key(3, impl="rbg"))
+    assert rbg.shape == (2,) and rbg.dtype == jnp.uint32
+
+
+def test_rejects_other_dtypes():
+    with pytest.raises(TypeError, match="float32 or float64"):
+        threefry.standard_normal(jnp.zeros(2, jnp.uint32), (3,), jnp.float16)
