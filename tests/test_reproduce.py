@@ -220,6 +220,24 @@ def test_verdict_numbers_are_the_data():
     assert f"180°: DDP {median:g} (3/3 reached)" in steps["evidence"]
 
 
+def test_a_run_that_ran_away_is_the_worst_and_is_named():
+    """The paper's MPPI can run away to inf/NaN states (no force limit): such a run is
+    counted worst in the claims' medians, left out of the means and named under the table;
+    the figures leave it out (tests/test_plots.py)."""
+    raw = _synthetic(fast="ddp")
+    raw["states"][1, 2, 0, 20:] = np.nan  # MPPI from 180 deg, run 0
+    m = rep.run_metrics(raw)
+    assert m["ran_away"].sum() == 1 and m["ran_away"][1, 2, 0]
+    assert np.isinf(m["final_error"][1, 2, 0]) and np.isfinite(m["final_error"][1, 2, 1:]).all()
+    assert _verdicts(raw)["DDP ends with a lower goal error than MPPI"] == "holds"
+    rows = rep.convergence(raw, m)
+    (row,) = [r for r in rows if r["controller"] == "MPPI" and r["initial_state"] == "180 deg"]
+    assert row["ran_away"] == 1 and np.isfinite(row["final_error_mean"])
+    assert "Ran away to non-finite states" in rep.convergence_markdown(rows)
+    assert "MPPI 180 deg 1/3" in rep.convergence_markdown(rows)
+    assert "Ran away" not in rep.convergence_markdown(rep.convergence(_synthetic(fast="ddp")))
+
+
 def test_a_tie_is_not_a_win():
     assert rep._compare([(math.inf, math.inf)]) == "undecided"
     assert rep._compare([(math.inf, math.inf), (3, 5)]) == "holds"

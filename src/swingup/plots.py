@@ -116,6 +116,9 @@ def plot_states(
     return fig
 
 
+#: Upright levels (multiples of 360 deg) drawn at most; a wider angle axis gets none.
+MAX_UPRIGHT_LINES = 40
+
 #: Colours of the controllers in the comparison figures.
 CONTROLLER_COLORS = {"DDP": "tab:blue", "iLQR": "tab:green", "MPPI": "tab:orange"}
 
@@ -140,6 +143,28 @@ def _band(ax, x, values, color, label, bold, steps=False):
     )
 
 
+def finite_runs(runs: dict[str, tuple[np.ndarray, np.ndarray, int]]):
+    """``runs`` without the runs whose states or controls are not finite (a closed loop
+    that ran away to inf/NaN would stretch every axis to ~1e300), the bold index remapped;
+    and a note naming what was left out ("" when nothing).  A controller whose runs all
+    ran away, or whose bold run did, keeps its first finite run as the bold one."""
+    kept, notes = {}, []
+    for label, (states, controls, bold) in runs.items():
+        states, controls = np.asarray(states), np.asarray(controls)
+        ok = np.isfinite(states).all(axis=(-2, -1)) & np.isfinite(controls).all(axis=(-2, -1))
+        if ok.all():
+            kept[label] = (states, controls, bold)
+            continue
+        notes.append(
+            f"{label}: {int((~ok).sum())} of {len(ok)} runs ran away (not finite), not drawn"
+        )
+        if ok.any():
+            index = np.flatnonzero(ok)
+            new_bold = int(np.searchsorted(index, bold)) if ok[bold] else 0
+            kept[label] = (states[ok], controls[ok], new_bold)
+    return kept, "; ".join(notes)
+
+
 def plot_comparison(
     runs: dict[str, tuple[np.ndarray, np.ndarray, int]],
     dt: float,
@@ -151,10 +176,12 @@ def plot_comparison(
     ``runs`` maps a controller label to ``(states (R, N+1, 6), controls (R, N, 1), median
     run index)``; each controller is drawn as its median run (bold) over the min-max band of
     all R runs.  Angles in degrees (upright at multiples of 360, dashed), goal error on a
-    log scale with ``threshold`` dashed red.
+    log scale with ``threshold`` dashed red.  Runs that ran away to non-finite states are
+    left out and named in the title (``finite_runs``).
     """
     from swingup.metrics import goal_error
 
+    runs, left_out = finite_runs(runs)
     fig = new_figure((11.0, 9.0))
     axes = fig.subplots(4, 2, sharex=True)
     for label, (states, controls, bold) in runs.items():
@@ -173,7 +200,8 @@ def plot_comparison(
         ax.set_ylabel(f"{label} [{unit}]")
         if i in (2, 4):
             lo, hi = ax.get_ylim()
-            for level in 360.0 * np.arange(np.ceil(lo / 360.0), np.floor(hi / 360.0) + 1):
+            levels = 360.0 * np.arange(np.ceil(lo / 360.0), np.floor(hi / 360.0) + 1)
+            for level in levels if len(levels) <= MAX_UPRIGHT_LINES else ():
                 ax.axhline(level, color="0.5", lw=0.8, ls="--", zorder=0)
             if hi - lo <= 1080:
                 ax.yaxis.set_major_locator(MultipleLocator(90 if hi - lo <= 540 else 180))
@@ -198,7 +226,8 @@ def plot_comparison(
     fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), frameon=False)
     fig.suptitle(
         title + "\nbold: median run (by steps to goal); dashed grey: upright (angles) or zero"
-        "\nangles shifted by whole turns so that each run ends within ±180°",
+        "\nangles shifted by whole turns so that each run ends within ±180°"
+        + (f"\n{left_out}" if left_out else ""),
         fontsize="medium",
     )
     return fig
@@ -226,8 +255,12 @@ def plot_phase(runs: dict[str, tuple[np.ndarray, np.ndarray, int]], title: str =
     """Paper figure 5: phase portraits, one row per controller: angle vs rate of each rod
     and cart position vs velocity.  ``runs`` as for ``plot_comparison``; every run thin,
     the median run bold, its start (circle) and every run's end (square) marked, the goal
-    (star) at the origin.  Angles are shifted by whole turns as in ``whole_turns_to_final``."""
+    (star) at the origin.  Angles are shifted by whole turns as in ``whole_turns_to_final``;
+    runs that ran away to non-finite states are left out (``finite_runs``)."""
     from matplotlib.lines import Line2D
+
+    runs, left_out = finite_runs(runs)
+    title = f"{title}\n{left_out}" if left_out else title
 
     fig = new_figure((13.0, 3.6 * len(runs) + 0.8))
     axes = np.atleast_2d(fig.subplots(len(runs), 3))

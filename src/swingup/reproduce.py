@@ -288,7 +288,10 @@ def run_metrics(raw: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Per-run metrics, arrays (C, S, R): ``steps`` (first step with goal error < threshold,
     NaN if never), ``reached``, ``stayed``, ``final_error``, ``effort`` (sum u^2 dt [N^2 s]),
     ``max_u`` [N], ``final_p`` [m], ``tv_u`` (total variation of u [N]) and ``tv_angles``
-    (total variation of th1 plus th2 [deg])."""
+    (total variation of th1 plus th2 [deg]); ``ran_away``: the closed loop reached
+    non-finite states or controls.  A run that ran away gets +inf final error, cart
+    position, effort and total variations: the worst value in a median, left out of the
+    means and standard deviations (``_mean_std``)."""
     states, controls = raw["states"], raw["controls"]
     dt, threshold = float(raw["dt"]), float(raw["threshold"])
     C, S, R = states.shape[:3]
@@ -311,6 +314,11 @@ def run_metrics(raw: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     m["tv_u"] = _total_variation(controls[..., 0])
     m["tv_angles"] = np.degrees(_total_variation(states[..., [2, 4]], axis=-2).sum(-1))
     m["goal_error"] = np.asarray(goal_error(states))
+    m["ran_away"] = ~(
+        np.isfinite(states).all(axis=(-2, -1)) & np.isfinite(controls).all(axis=(-2, -1))
+    )
+    for key in ("final_error", "effort", "final_p", "tv_u", "tv_angles"):
+        m[key] = np.where(m["ran_away"], np.inf, m[key])
     return m
 
 
@@ -371,6 +379,7 @@ def convergence(raw: Mapping[str, np.ndarray], m: Mapping[str, np.ndarray] | Non
                 "runs": int(steps.size),
                 "reached": int(np.sum(m["reached"][sel])),
                 "held": int(np.sum(m["stayed"][sel])),
+                "ran_away": int(np.sum(m["ran_away"][sel])),
             }
             row["steps_mean"], row["steps_std"] = _mean_std(steps)
             row["paper_steps"] = PAPER_STEPS[str(name)] if state == "all" else math.nan
@@ -590,6 +599,12 @@ def convergence_markdown(rows) -> str:
             f"| {_pm(r['effort_mean'], r['effort_std'])} | {r['max_u']:.3g} "
             f"| {_pm(r['final_p_mean'], r['final_p_std'])} |"
         )
+    away = [f"{r['controller']} {r['initial_state']} {r['ran_away']}/{r['runs']}"
+            for r in rows if r["ran_away"] and r["initial_state"] != "all"]  # fmt: skip
+    if away:
+        lines += ["", "Ran away to non-finite states (left out of the means and standard "
+                  "deviations; the worst value in the medians of the claims): "
+                  + ", ".join(away) + "."]  # fmt: skip
     return "\n".join(lines)
 
 
