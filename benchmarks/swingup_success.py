@@ -1,0 +1,69 @@
+"""The `default` preset's swing-up success table of benchmarks/RESULTS.md.
+
+    python benchmarks/swingup_success.py [ilqr ddp mppi]
+
+Starts: the three paper states and 29 random ones from ``np.random.default_rng(1)``
+(cart ±0.5 m, angles uniform in [-pi, pi], rates ±2 rad/s, cart at rest); one episode
+each, 200 steps, PRNG key split from ``jax.random.key(0)``, all episodes of a controller
+batched under ``vmap``.  Success: the goal error (< 0.2) is reached and held to the end
+and the cart ends with |p| < 0.05 m.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from swingup.config import apply_overrides
+from swingup.experiments import build_controller, build_plant, get_preset
+from swingup.metrics import episode_metrics
+from swingup.sim import simulate
+
+
+def starts(random: int = 29) -> np.ndarray:
+    paper = [[0, 0, np.deg2rad(d), 0, np.deg2rad(d), 0] for d in (45, 90, 180)]
+    rng = np.random.default_rng(1)
+    rand = np.column_stack(
+        [
+            rng.uniform(-0.5, 0.5, random),
+            np.zeros(random),
+            rng.uniform(-np.pi, np.pi, random),
+            rng.uniform(-2, 2, random),
+            rng.uniform(-np.pi, np.pi, random),
+            rng.uniform(-2, 2, random),
+        ]
+    )
+    return np.vstack([paper, rand])
+
+
+def success_row(controller: str, x0s: np.ndarray) -> dict:
+    config = apply_overrides(get_preset("default"), {"controller": controller})
+    ctrl, plant = build_controller(config), build_plant(config)
+    episodes = jax.jit(jax.vmap(lambda x0, key: simulate(ctrl, plant, x0, config.steps, key)))
+    tr = episodes(jnp.asarray(x0s), jax.random.split(jax.random.key(0), len(x0s)))
+    metrics = [episode_metrics(tr.states[i], tr.controls[i], config.dt) for i in range(len(x0s))]
+    ok = [m["stayed_at_goal"] and abs(m["final_cart_position"]) < 0.05 for m in metrics]
+    return {
+        "controller": controller,
+        "success": f"{sum(ok)} / {len(ok)}",
+        "held": sum(m["stayed_at_goal"] for m in metrics),
+        "median_steps_to_goal": float(
+            np.median([m["steps_to_goal"] for m in metrics if m["goal_reached"]])
+        ),
+        "max_abs_rate": float(np.max(np.abs(np.asarray(tr.states)[..., [3, 5]]))),
+        "fallback_steps": int(np.sum(tr.info.fallback)),
+        "max_abs_u": float(jnp.max(jnp.abs(tr.controls))),
+        "misses": [
+            (i, round(m["final_cart_position"], 3), m["stayed_at_goal"])
+            for i, m in enumerate(metrics)
+            if not ok[i]
+        ],
+    }
+
+
+if __name__ == "__main__":
+    for name in sys.argv[1:] or ["ilqr", "ddp", "mppi"]:
+        print(success_row(name, starts()), flush=True)
