@@ -134,6 +134,10 @@ def test_crocoddyl_solves_the_same_problem():
     row = bc.compare_crocoddyl(horizons=(10,), steps=5)["H10"]
     assert row["max_rel_cost_gap_ilqr_vs_fddp_warm"] < 1e-3
     assert row["ratio_crocoddyl_best_over_swingup_ilqr"] > 0
+    # interleaved rounds: the ratio is the median of the per-round ratios
+    lo, hi = row["ratio_crocoddyl_best_over_swingup_ilqr_range"]
+    assert lo <= row["ratio_crocoddyl_best_over_swingup_ilqr"] <= hi
+    assert len(row["swingup_ilqr"]["warm_median_ms_rounds"]) == row["rounds"] == bc.ROUNDS
     # the bare-loop replay repeats the closed loop's solves exactly
     assert row["swingup_ilqr"]["replay_max_control_gap"] < 1e-9
 
@@ -157,3 +161,5 @@ def test_torch_model_matches_ours_and_pytorch_mppi_runs():
     assert np.all(run["times"] > 0) and run["finite"]
     ours = bc.swingup_mppi_mpc(samples=32, horizon=5, steps=4, dtype="float32")
     assert ours["finite"] and ours["replay_max_control_gap"] < 1e-6  # the same solves again
+    ours["replay"]()  # a replay in a later round repeats the same solves too
+    assert ours["replay_max_control_gap"] < 1e-6

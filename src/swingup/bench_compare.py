@@ -235,31 +235,84 @@ def crocoddyl_mpc(
 
 def _closed_loop_and_replay(controller, horizon: int, steps: int) -> dict:
     """swingup's closed loop on the shared plant (``simulate_timed``), then the same
-    controller timed again solving from the loop's states in a bare loop, as the other
-    tools are (no plant calls between the solves: those evict the solver's code and data
-    from the cache and cost swingup 20-60 us per step, benchmarks/RESULTS.md).  The replay
-    repeats the loop's solves exactly (same states, same warm starts and keys)."""
-    from swingup.control.realtime import CompiledStep
+    controller timed again solving from the loop's states in a bare loop (``replay``), as
+    the other tools are.  The dict also carries ``replay``, a function that repeats the
+    bare loop (for interleaved rounds, ``interleaved_rounds``)."""
     from swingup.sim import simulate_timed
 
     run = simulate_timed(controller, _plant(horizon), jnp.asarray(X0), steps, jax.random.key(0))
     states = np.asarray(run.states[:-1])
-    step = CompiledStep(controller, jnp.asarray(X0), jax.random.key(0))  # compiled already
-    replay, controls = [], []
-    for x in states:
-        t0 = time.perf_counter()
-        controls.append(step(x))
-        replay.append(time.perf_counter() - t0)
-    return {
+
+    def again() -> np.ndarray:
+        times, controls = replay(controller, states)
+        out["replay_max_control_gap"] = max(
+            out.get("replay_max_control_gap", 0.0),
+            float(np.max(np.abs(controls - np.asarray(run.controls)))),
+        )
+        return times
+
+    out = {
         "times": np.asarray(run.solve_time),
-        "replay_times": np.array(replay),
-        "replay_max_control_gap": float(np.max(np.abs(np.array(controls) - run.controls))),
         "iterations": np.asarray(run.info.iterations),
         "cost": np.asarray(run.info.cost),
         "compile_s": run.compile_time,
         "states": states,
         "finite": bool(np.isfinite(np.asarray(run.states)).all()),
+        "replay": again,
     }
+    out["replay_times"] = again()
+    return out
+
+
+def replay(controller, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-solve times and controls of ``controller`` solving from ``states`` in turn in a
+    bare loop: no plant calls between the solves (those evict the solver's code and data
+    from the cache and cost swingup 20-60 us per step, benchmarks/RESULTS.md).  Started
+    from x0 = ``X0`` and key 0 like the closed loop, it repeats its solves exactly (same
+    states, same warm starts and keys); the step program comes from the compile cache."""
+    from swingup.control.realtime import CompiledStep
+
+    step = CompiledStep(controller, jnp.asarray(X0), jax.random.key(0))
+    times, controls = [], []
+    for x in states:
+        t0 = time.perf_counter()
+        controls.append(step(x))
+        times.append(time.perf_counter() - t0)
+    return np.array(times), np.array(controls)
+
+
+#: Rounds of the interleaved comparisons (``interleaved_rounds``).
+ROUNDS = 3
+
+
+def interleaved_rounds(timers: dict, rounds: int = ROUNDS) -> dict[str, list[float]]:
+    """Warm medians [ms] per round of each timer (a function returning per-solve times,
+    the first solve cold), the timers run in turn within each round: a slow phase of this
+    shared machine then slows every tool of a round alike, and ratios are taken per round."""
+    out = {name: [] for name in timers}
+    for _ in range(rounds):
+        for name, timer in timers.items():
+            out[name].append(1e3 * float(np.median(timer()[1:])))
+    return out
+
+
+def _timer(fn, *args, finite: list | None = None):
+    """A timer for ``interleaved_rounds``: ``fn(*args)``'s per-solve ``times`` (its
+    ``finite`` flag appended to ``finite`` when given)."""
+
+    def timer() -> np.ndarray:
+        result = fn(*args)
+        if finite is not None:
+            finite.append(result["finite"])
+        return result["times"]
+
+    return timer
+
+
+def _ratio_summary(theirs: list[float], ours: list[float]) -> dict:
+    """Median, min and max over the rounds of the per-round ratio theirs / ours."""
+    r = np.asarray(theirs) / np.asarray(ours)
+    return {"median": float(np.median(r)), "min": float(r.min()), "max": float(r.max())}
 
 
 def swingup_mpc(horizon: int, steps: int, second_order: bool) -> dict:
@@ -271,17 +324,20 @@ def swingup_mpc(horizon: int, steps: int, second_order: bool) -> dict:
     return _closed_loop_and_replay(controller, horizon, steps)
 
 
-def _summary(run: dict) -> dict:
-    """Warm-step figures of a run: ``times`` timed the solver in a loop of solves alone
-    (crocoddyl, swingup's replay), ``closed_loop_*`` inside swingup's closed loop."""
+def _summary(run: dict, rounds_ms: list[float]) -> dict:
+    """Warm-step figures of a run: ``warm_median_ms`` is the median over the interleaved
+    rounds (``rounds_ms``) of the solver timed in a loop of solves alone (crocoddyl,
+    swingup's replay); ``closed_loop_*`` inside swingup's closed loop; the spread and
+    iterations are those of the first pass."""
     bare = run.get("replay_times", run["times"])[1:]
     it = run["iterations"][1:]
     out = {
-        "warm_median_ms": 1e3 * float(np.median(bare)),
+        "warm_median_ms": float(np.median(rounds_ms)),
+        "warm_median_ms_rounds": rounds_ms,
         "warm_p10_ms": 1e3 * float(np.percentile(bare, 10)),
         "warm_p90_ms": 1e3 * float(np.percentile(bare, 90)),
         "iterations_median": float(np.median(it)),
-        "per_iteration_ms": 1e3 * float(np.median(bare / np.maximum(it, 1))),
+        "per_iteration_ms": float(np.median(rounds_ms)) / max(float(np.median(it)), 1.0),
         "final_step_cost": float(run["cost"][-1]),
     }
     if "replay_times" in run:
@@ -290,37 +346,45 @@ def _summary(run: dict) -> dict:
     return out
 
 
-def compare_crocoddyl(horizons=(10, 50), steps: int = 100) -> dict:
+def compare_crocoddyl(horizons=(10, 50), steps: int = 100, rounds: int = ROUNDS) -> dict:
     """swingup iLQR / DDP vs crocoddyl FDDP / DDP, warm MPC step, same process, on the
     states of swingup's iLQR closed loop (its DDP runs its own loop from the same x0).
-    Both sides are timed solving from those states in a bare loop (``swingup_mpc``); the
-    ``closed_loop`` ratios use swingup's times inside its closed loop instead."""
+    Both sides are timed solving from those states in a bare loop (``replay``), in
+    ``rounds`` interleaved rounds (``interleaved_rounds``); the ratios are medians of the
+    per-round ratios (their range beside them).  The ``closed_loop`` ratios use swingup's
+    times inside its closed loop instead."""
     out = {}
     for H in horizons:
-        ilqr = swingup_mpc(H, steps, False)
+        ilqr, ddp = swingup_mpc(H, steps, False), swingup_mpc(H, steps, True)
         fddp = crocoddyl_mpc(ilqr["states"], H, "SolverFDDP")
+        croc_ddp = crocoddyl_mpc(ilqr["states"], H, "SolverDDP")
+        ms = interleaved_rounds(
+            {
+                "swingup_ilqr": ilqr["replay"],
+                "swingup_ddp": ddp["replay"],
+                "crocoddyl_fddp": _timer(crocoddyl_mpc, ilqr["states"], H, "SolverFDDP"),
+                "crocoddyl_ddp": _timer(crocoddyl_mpc, ilqr["states"], H, "SolverDDP"),
+            },
+            rounds,
+        )
         row = {
-            "swingup_ilqr": _summary(ilqr),
-            "swingup_ddp": _summary(swingup_mpc(H, steps, True)),
-            "crocoddyl_fddp": _summary(fddp),
-            "crocoddyl_ddp": _summary(crocoddyl_mpc(ilqr["states"], H, "SolverDDP")),
+            "rounds": rounds,
+            "swingup_ilqr": _summary(ilqr, ms["swingup_ilqr"]),
+            "swingup_ddp": _summary(ddp, ms["swingup_ddp"]),
+            "crocoddyl_fddp": _summary(fddp, ms["crocoddyl_fddp"]),
+            "crocoddyl_ddp": _summary(croc_ddp, ms["crocoddyl_ddp"]),
             # same states, same problem: the optimal costs must agree
             "max_rel_cost_gap_ilqr_vs_fddp_warm": float(
                 np.max(np.abs(ilqr["cost"] - fddp["cost"])[1:] / np.abs(fddp["cost"][1:]))
             ),
         }
-        best_croc = min(
-            row["crocoddyl_fddp"]["warm_median_ms"], row["crocoddyl_ddp"]["warm_median_ms"]
-        )
-        row["ratio_crocoddyl_best_over_swingup_ilqr"] = (
-            best_croc / row["swingup_ilqr"]["warm_median_ms"]
-        )
-        row["ratio_crocoddyl_best_over_swingup_ddp"] = (
-            best_croc / row["swingup_ddp"]["warm_median_ms"]
-        )
+        best_croc = np.minimum(ms["crocoddyl_fddp"], ms["crocoddyl_ddp"])
         for name in ("ilqr", "ddp"):
-            row[f"ratio_crocoddyl_best_over_swingup_{name}_closed_loop"] = (
-                best_croc / row[f"swingup_{name}"]["closed_loop_warm_median_ms"]
+            ratio = _ratio_summary(best_croc, ms[f"swingup_{name}"])
+            row[f"ratio_crocoddyl_best_over_swingup_{name}"] = ratio["median"]
+            row[f"ratio_crocoddyl_best_over_swingup_{name}_range"] = [ratio["min"], ratio["max"]]
+            row[f"ratio_crocoddyl_best_over_swingup_{name}_closed_loop"] = float(
+                np.median(best_croc) / row[f"swingup_{name}"]["closed_loop_warm_median_ms"]
             )
         out[f"H{H}"] = row
     return out
@@ -410,7 +474,9 @@ def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str) -> dict
     return _closed_loop_and_replay(MPPIController(problem, settings), horizon, steps)
 
 
-def compare_pytorch_mppi(cases=((100, 10), (1024, 50), (4096, 50)), steps: int = 60) -> dict:
+def compare_pytorch_mppi(
+    cases=((100, 10), (1024, 50), (4096, 50)), steps: int = 60, rounds: int = ROUNDS
+) -> dict:
     """swingup MPPI vs pytorch_mppi at equal K and H (float32 both), warm MPC step: both
     solve from the states of swingup's closed loop in a bare loop (``dt_for(H)``, i.e. the
     paper's 0.5 s horizon, as for crocoddyl: at 50 ms the H = 50 closed loops run away,
@@ -421,25 +487,41 @@ def compare_pytorch_mppi(cases=((100, 10), (1024, 50), (4096, 50)), steps: int =
     it still simulates and weighs all K samples, so its time is that of the full solve.
 
     pytorch_mppi runs with 1 and with 2 torch threads (on a busy 2-core machine two
-    threads can be far slower); the ratio uses the faster of the two."""
+    threads can be far slower; they get 10 states); the ratio, a median of per-round
+    ratios over ``rounds`` interleaved rounds (``interleaved_rounds``), uses the faster."""
     out = {}
     for K, H in cases:
         run = swingup_mppi_mpc(K, H, steps, "float32")
-        ours = 1e3 * float(np.median(run["replay_times"][1:]))
-        torch_runs = {  # two threads can be very slow on a busy machine: fewer steps
-            t: pytorch_mppi_mpc(K, H, run["states"][:n], "float32", t)
-            for t, n in ((1, steps), (2, min(steps, 10)))
-        }
-        theirs = {t: 1e3 * float(np.median(r["times"][1:])) for t, r in torch_runs.items()}
+        finite: list[bool] = []
+        states = run["states"]
+        ms = interleaved_rounds(
+            {
+                "swingup": run["replay"],
+                "pytorch_mppi_1_thread": _timer(
+                    pytorch_mppi_mpc, K, H, states, "float32", 1, finite=finite
+                ),
+                "pytorch_mppi_2_threads": _timer(
+                    pytorch_mppi_mpc, K, H, states[:10], "float32", 2, finite=finite
+                ),
+            },
+            rounds,
+        )
+        theirs = np.minimum(ms["pytorch_mppi_1_thread"], ms["pytorch_mppi_2_threads"])
+        ratio = _ratio_summary(theirs, ms["swingup"])
         out[f"K{K}-H{H}"] = {
             "dt": dt_for(H),
+            "rounds": rounds,
             "swingup_closed_loop_finite": run["finite"],
-            "pytorch_mppi_controls_finite": all(r["finite"] for r in torch_runs.values()),
-            "swingup_warm_median_ms": ours,
+            "pytorch_mppi_controls_finite": all(finite),
+            "swingup_warm_median_ms": float(np.median(ms["swingup"])),
+            "swingup_warm_median_ms_rounds": ms["swingup"],
             "swingup_closed_loop_warm_median_ms": 1e3 * float(np.median(run["times"][1:])),
-            "pytorch_mppi_1_thread_warm_median_ms": theirs[1],
-            "pytorch_mppi_2_threads_warm_median_ms": theirs[2],
-            "ratio_pytorch_mppi_over_swingup": min(theirs.values()) / ours,
+            "pytorch_mppi_1_thread_warm_median_ms": float(np.median(ms["pytorch_mppi_1_thread"])),
+            "pytorch_mppi_2_threads_warm_median_ms": float(np.median(ms["pytorch_mppi_2_threads"])),
+            "pytorch_mppi_best_warm_median_ms_rounds": theirs.tolist(),
+            "ratio_pytorch_mppi_over_swingup": ratio["median"],
+            "ratio_pytorch_mppi_over_swingup_range": [ratio["min"], ratio["max"]],
+            "replay_max_control_gap": run["replay_max_control_gap"],
         }
     return out
 
@@ -449,8 +531,8 @@ def run_comparisons(quick: bool = False) -> dict:
     forces = np.random.default_rng(1).uniform(-50, 50, 200)
     err, scale = check_dynamics(states, forces)
     if quick:
-        croc = compare_crocoddyl(horizons=(10,), steps=30)
-        torch_ = compare_pytorch_mppi(cases=((100, 10),), steps=20)
+        croc = compare_crocoddyl(horizons=(10,), steps=30, rounds=2)
+        torch_ = compare_pytorch_mppi(cases=((100, 10),), steps=20, rounds=2)
     else:
         croc, torch_ = compare_crocoddyl(), compare_pytorch_mppi()
     return {
