@@ -134,10 +134,15 @@ def test_crocoddyl_solves_the_same_problem():
     row = bc.compare_crocoddyl(horizons=(10,), steps=5)["H10"]
     assert row["max_rel_cost_gap_ilqr_vs_fddp_warm"] < 1e-3
     assert row["ratio_crocoddyl_best_over_swingup_ilqr"] > 0
-    # interleaved rounds: the ratio is the median of the per-round ratios
-    lo, hi = row["ratio_crocoddyl_best_over_swingup_ilqr_range"]
-    assert lo <= row["ratio_crocoddyl_best_over_swingup_ilqr"] <= hi
+    # interleaved rounds: every tool timed once per round, the ratio from the rounds
     assert len(row["swingup_ilqr"]["warm_median_ms_rounds"]) == row["rounds"] == bc.ROUNDS
+    rounds = np.minimum(
+        row["crocoddyl_fddp"]["warm_median_ms_rounds"],
+        row["crocoddyl_ddp"]["warm_median_ms_rounds"],
+    ) / np.array(row["swingup_ilqr"]["warm_median_ms_rounds"])
+    assert row["ratio_crocoddyl_best_over_swingup_ilqr"] == pytest.approx(np.median(rounds))
+    with pytest.raises(ValueError, match="at least one round"):
+        bc.interleaved_rounds({}, rounds=0)
     # the bare-loop replay repeats the closed loop's solves exactly
     assert row["swingup_ilqr"]["replay_max_control_gap"] < 1e-9
 

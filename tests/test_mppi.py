@@ -491,9 +491,10 @@ def test_noise_is_standard_normal_scaled_and_filtered():
     )
     noise = np.asarray(mppi.sample_noise(key, s, (1000, 50, 2), jnp.float32(1.0)))
     assert noise.shape == (1000, 50, 2) and noise.dtype == np.float32
-    assert abs(noise.mean()) < 0.01 and abs(noise.std() - 1.0) < 0.01
+    n = noise.size  # 1e5: thresholds at 5 standard errors
+    assert abs(noise.mean()) < 5 / np.sqrt(n) and abs(noise.std() - 1.0) < 5 / np.sqrt(2 * n)
     corr = np.corrcoef(noise[:500].ravel(), noise[500:].ravel())[0, 1]  # samples differ
-    assert abs(corr) < 0.01
+    assert abs(corr) < 5 / np.sqrt(n / 2)
     smooth = mppi.MPPISettings(noise_smoothing=0.9)
     eps = np.asarray(mppi.sample_noise(key, smooth, (4000, 50, 1), 1.0))
     # AR(1) with rho = 0.9: the lag-1 estimate's standard error is ~0.01 here

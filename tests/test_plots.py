@@ -24,8 +24,8 @@ def test_finite_runs_drops_runaways_and_remaps_the_bold_run():
     assert kept["MPPI"][0].shape[0] == 2 and kept["MPPI"][2] == 1  # run 2 is now run 1
     np.testing.assert_array_equal(kept["MPPI"][0], states[1:])
     assert kept["DDP"][2] == 1 and note == "MPPI: 1 of 3 runs ran away (not finite), not drawn"
-    kept, _ = plots.finite_runs({"MPPI": (states, controls, 0)})  # the bold one ran away
-    assert kept["MPPI"][2] == 0
+    kept, note = plots.finite_runs({"MPPI": (states, controls, 0)})  # the bold one ran away
+    assert kept["MPPI"][2] == 0 and "bold: run 1 instead of the median run 0" in note
     kept, note = plots.finite_runs({"MPPI": (np.full((2, 5, 6), np.inf), np.zeros((2, 4, 1)), 0)})
     assert kept == {} and "2 of 2" in note
 
@@ -38,6 +38,12 @@ def test_figures_draw_with_a_runaway_run_and_say_so():
     assert np.isfinite([lo, hi]).all() and hi - lo < 1e3
     phase = plots.plot_phase(runs, title="from 180 deg")
     assert "MPPI: 1 of 3 runs ran away" in phase._suptitle.get_text()
+
+
+def test_figures_say_so_when_every_run_ran_away():
+    runs = {"MPPI": (np.full((2, 31, 6), np.nan), np.zeros((2, 30, 1)), 0)}
+    for fig in (plots.plot_comparison(runs, 0.05, title="t"), plots.plot_phase(runs, title="t")):
+        assert "MPPI: 2 of 2 runs ran away" in fig._suptitle.get_text()
 
 
 def test_a_spinning_run_gets_no_flood_of_upright_lines():

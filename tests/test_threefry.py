@@ -56,6 +56,11 @@ def test_keys_give_reproducible_independent_draws():
     assert rbg.shape == (2,) and rbg.dtype == jnp.uint32
 
 
-def test_rejects_other_dtypes():
+def test_rejects_what_it_cannot_draw():
+    words = jnp.zeros(2, jnp.uint32)
     with pytest.raises(TypeError, match="float32 or float64"):
-        threefry.standard_normal(jnp.zeros(2, jnp.uint32), (3,), jnp.float16)
+        threefry.standard_normal(words, (3,), jnp.float16)
+    with pytest.raises(ValueError, match="at most 2\\*\\*32"):  # the counter would wrap
+        jax.eval_shape(lambda w: threefry.standard_normal(w, (2**16, 2**16 + 1)), words)
+    with jax.enable_x64(False), pytest.raises(TypeError, match="jax_enable_x64"):
+        threefry.standard_normal(words, (3,), jnp.float64)

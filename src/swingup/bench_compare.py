@@ -289,6 +289,8 @@ def interleaved_rounds(timers: dict, rounds: int = ROUNDS) -> dict[str, list[flo
     """Warm medians [ms] per round of each timer (a function returning per-solve times,
     the first solve cold), the timers run in turn within each round: a slow phase of this
     shared machine then slows every tool of a round alike, and ratios are taken per round."""
+    if rounds < 1:
+        raise ValueError(f"interleaved_rounds needs at least one round, got {rounds}")
     out = {name: [] for name in timers}
     for _ in range(rounds):
         for name, timer in timers.items():
@@ -328,7 +330,9 @@ def _summary(run: dict, rounds_ms: list[float]) -> dict:
     """Warm-step figures of a run: ``warm_median_ms`` is the median over the interleaved
     rounds (``rounds_ms``) of the solver timed in a loop of solves alone (crocoddyl,
     swingup's replay); ``closed_loop_*`` inside swingup's closed loop; the spread and
-    iterations are those of the first pass."""
+    iterations are those of the first pass, and ``per_iteration_ms`` is the warm median
+    over the median iterations per solve (before session 7: the median of per-solve
+    ratios)."""
     bare = run.get("replay_times", run["times"])[1:]
     it = run["iterations"][1:]
     out = {

@@ -147,7 +147,8 @@ def finite_runs(runs: dict[str, tuple[np.ndarray, np.ndarray, int]]):
     """``runs`` without the runs whose states or controls are not finite (a closed loop
     that ran away to inf/NaN would stretch every axis to ~1e300), the bold index remapped;
     and a note naming what was left out ("" when nothing).  A controller whose runs all
-    ran away, or whose bold run did, keeps its first finite run as the bold one."""
+    ran away is dropped; one whose bold run ran away gets its first finite run as the bold
+    one, and the note says so."""
     kept, notes = {}, []
     for label, (states, controls, bold) in runs.items():
         states, controls = np.asarray(states), np.asarray(controls)
@@ -155,14 +156,25 @@ def finite_runs(runs: dict[str, tuple[np.ndarray, np.ndarray, int]]):
         if ok.all():
             kept[label] = (states, controls, bold)
             continue
-        notes.append(
-            f"{label}: {int((~ok).sum())} of {len(ok)} runs ran away (not finite), not drawn"
-        )
+        note = f"{label}: {int((~ok).sum())} of {len(ok)} runs ran away (not finite), not drawn"
         if ok.any():
             index = np.flatnonzero(ok)
-            new_bold = int(np.searchsorted(index, bold)) if ok[bold] else 0
-            kept[label] = (states[ok], controls[ok], new_bold)
+            if not ok[bold]:
+                note += f", bold: run {index[0]} instead of the median run {bold}"
+            kept[label] = (
+                states[ok],
+                controls[ok],
+                int(np.searchsorted(index, bold)) if ok[bold] else 0,
+            )
+        notes.append(note)
     return kept, "; ".join(notes)
+
+
+def _nothing_to_draw(left_out: str, title: str) -> Figure:
+    """The figure when every run of every controller ran away: only the note."""
+    fig = new_figure((8.0, 2.0))
+    fig.suptitle(f"{title}\n{left_out}")
+    return fig
 
 
 def plot_comparison(
@@ -182,6 +194,8 @@ def plot_comparison(
     from swingup.metrics import goal_error
 
     runs, left_out = finite_runs(runs)
+    if not runs:
+        return _nothing_to_draw(left_out, title)
     fig = new_figure((11.0, 9.0))
     axes = fig.subplots(4, 2, sharex=True)
     for label, (states, controls, bold) in runs.items():
@@ -260,6 +274,8 @@ def plot_phase(runs: dict[str, tuple[np.ndarray, np.ndarray, int]], title: str =
     from matplotlib.lines import Line2D
 
     runs, left_out = finite_runs(runs)
+    if not runs:
+        return _nothing_to_draw(left_out, title)
     title = f"{title}\n{left_out}" if left_out else title
 
     fig = new_figure((13.0, 3.6 * len(runs) + 0.8))

@@ -290,8 +290,9 @@ def run_metrics(raw: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     ``max_u`` [N], ``final_p`` [m], ``tv_u`` (total variation of u [N]) and ``tv_angles``
     (total variation of th1 plus th2 [deg]); ``ran_away``: the closed loop reached
     non-finite states or controls.  A run that ran away gets +inf final error, cart
-    position, effort and total variations: the worst value in a median, left out of the
-    means and standard deviations (``_mean_std``)."""
+    position, effort, largest force and total variations: the worst value in a median,
+    left out of the means and standard deviations (``_mean_std``); its steps to the goal
+    count if it got there before running away."""
     states, controls = raw["states"], raw["controls"]
     dt, threshold = float(raw["dt"]), float(raw["threshold"])
     C, S, R = states.shape[:3]
@@ -319,6 +320,7 @@ def run_metrics(raw: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     )
     for key in ("final_error", "effort", "final_p", "tv_u", "tv_angles"):
         m[key] = np.where(m["ran_away"], np.inf, m[key])
+    m["max_u"] = np.where(np.isnan(m["max_u"]), np.inf, m["max_u"])  # NaN controls
     return m
 
 
@@ -602,9 +604,12 @@ def convergence_markdown(rows) -> str:
     away = [f"{r['controller']} {r['initial_state']} {r['ran_away']}/{r['runs']}"
             for r in rows if r["ran_away"] and r["initial_state"] != "all"]  # fmt: skip
     if away:
-        lines += ["", "Ran away to non-finite states (left out of the means and standard "
-                  "deviations; the worst value in the medians of the claims): "
-                  + ", ".join(away) + "."]  # fmt: skip
+        note = (
+            "Ran away to non-finite states (their final state, effort and total variation "
+            "are left out of the means and standard deviations and count as the worst in "
+            "the medians of the claims): "
+        )
+        lines += ["", note + ", ".join(away) + "."]
     return "\n".join(lines)
 
 

@@ -241,8 +241,6 @@ def rollout_costs(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: j
     zero = jnp.zeros(K, dtype=x0.dtype)
     (x, total), applied = jax.lax.scan(tick, (x, zero), jnp.swapaxes(vs, 0, 1))
     costs = total + jax.vmap(lambda z: terminal_cost(problem, settings, z))(x)
-    # Without the hand-over the applied controls are ``vs``: not stacking them saves a
-    # store per sample-step and a transposed copy.
     return costs, jnp.swapaxes(applied, 0, 1)
 
 
@@ -257,14 +255,10 @@ def rollouts(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: jax.Ar
         return rollout_costs(problem, settings, x0, vs)
     n = -(-K // chunk)
     padded = jnp.concatenate([vs, jnp.zeros((n * chunk - K, *vs.shape[1:]), vs.dtype)])
-
-    def chunk_costs(v):
-        costs, applied = rollout_costs(problem, settings, x0, v)
-        return costs, applied
-
-    costs, applied = jax.lax.map(chunk_costs, padded.reshape(n, chunk, *vs.shape[1:]))
-    costs = costs.reshape(n * chunk)[:K]
-    return costs, applied.reshape(n * chunk, *vs.shape[1:])[:K]
+    costs, applied = jax.lax.map(
+        lambda v: rollout_costs(problem, settings, x0, v), padded.reshape(n, chunk, *vs.shape[1:])
+    )
+    return costs.reshape(n * chunk)[:K], applied.reshape(n * chunk, *vs.shape[1:])[:K]
 
 
 def update(

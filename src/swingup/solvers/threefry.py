@@ -73,7 +73,12 @@ def standard_normal(words: jax.Array, shape: tuple[int, ...], dtype=jnp.float32)
     dtype = jnp.dtype(dtype)
     if dtype not in (jnp.float32, jnp.float64):
         raise TypeError(f"standard_normal draws float32 or float64, not {dtype}")
-    counter = lax.iota(jnp.uint32, math.prod(shape))
+    if jax.dtypes.canonicalize_dtype(dtype) != dtype:
+        raise TypeError("standard_normal: float64 needs jax_enable_x64 (import swingup sets it)")
+    n = math.prod(shape)
+    if n > 2**32:
+        raise ValueError(f"standard_normal draws at most 2**32 numbers per key, not {n}")
+    counter = lax.iota(jnp.uint32, n)
     y0, y1 = threefry2x32(words, counter, np.uint32(0))
     if dtype == jnp.float32:
         bits = y0
