@@ -2,11 +2,11 @@
 
     python benchmarks/swingup_success.py [ilqr ddp mppi]
 
-Starts: the three paper states and 29 random ones from ``np.random.default_rng(1)``
-(cart ±0.5 m, angles uniform in [-pi, pi], rates ±2 rad/s, cart at rest); one episode
-each, 200 steps, PRNG key split from ``jax.random.key(0)``, all episodes of a controller
-batched under ``vmap``.  Success: the goal error (< 0.2) is reached and held to the end
-and the cart ends with |p| < 0.05 m.
+Starts: the three paper states and the first 29 random starts of ``swingup sweep --seed 1``
+(``swingup.sweep.draw_episode``: cart ±0.5 m, angles uniform in [-pi, pi], rates ±2
+rad/s, cart at rest); one episode each, 200 steps, PRNG key split from
+``jax.random.key(0)``, all episodes of a controller batched under ``vmap``.  Success: the
+goal error (< 0.2) is reached and held to the end and the cart ends with |p| < 0.05 m.
 """
 
 from __future__ import annotations
@@ -21,22 +21,13 @@ from swingup.config import apply_overrides
 from swingup.experiments import build_controller, build_plant, get_preset
 from swingup.metrics import episode_metrics
 from swingup.sim import simulate
+from swingup.sweep import SweepSpec, draw_episode
 
 
 def starts(random: int = 29) -> np.ndarray:
     paper = [[0, 0, np.deg2rad(d), 0, np.deg2rad(d), 0] for d in (45, 90, 180)]
-    rng = np.random.default_rng(1)
-    rand = np.column_stack(
-        [
-            rng.uniform(-0.5, 0.5, random),
-            np.zeros(random),
-            rng.uniform(-np.pi, np.pi, random),
-            rng.uniform(-2, 2, random),
-            rng.uniform(-np.pi, np.pi, random),
-            rng.uniform(-2, 2, random),
-        ]
-    )
-    return np.vstack([paper, rand])
+    spec = SweepSpec(base={}, seed=1)
+    return np.vstack([paper, [draw_episode(spec, i)[0] for i in range(random)]])
 
 
 def success_row(controller: str, x0s: np.ndarray) -> dict:
