@@ -158,3 +158,29 @@ def test_paper_preset_mppi_fails_as_reported():
     results, _ = run_batch("paper", PAPER_STATES, seeds=(0, 1), controller="mppi")
     assert not any(m["stayed_at_goal"] for m in results)
     assert min(m["max_abs_u"] for m in results) > 100.0
+
+
+def _success_script() -> dict:
+    """benchmarks/swingup_success.py's functions (the RESULTS success table)."""
+    import runpy
+    from pathlib import Path
+
+    return runpy.run_path(
+        str(Path(__file__).resolve().parents[1] / "benchmarks" / "swingup_success.py")
+    )
+
+
+def test_success_table_starts_are_the_paper_states_and_sweep_seed_1():
+    from swingup.sweep import SweepSpec, draw_episode
+
+    x0s = _success_script()["starts"]()
+    assert x0s.shape == (32, 6)
+    np.testing.assert_allclose(x0s[:3], PAPER_STATES)
+    np.testing.assert_array_equal(x0s[3 + 16], draw_episode(SweepSpec(base={}, seed=1), 16)[0])
+
+
+@pytest.mark.slow
+def test_success_table_script_runs_a_row():
+    script = _success_script()
+    row = script["success_row"]("ilqr", script["starts"]()[:2])
+    assert row["success"] == "2 / 2" and row["misses"] == [] and row["max_abs_u"] <= 30.0 + 1e-9
