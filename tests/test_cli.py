@@ -234,3 +234,29 @@ def test_tables_print_brackets_literally(capsys):
     _print_table("title [x]", [("pieces [ms]", "sampling [ms] 0.1")])
     out = capsys.readouterr().out
     assert "title [x]" in out and "pieces [ms]" in out and "sampling [ms] 0.1" in out
+
+
+def test_bench_compare_prints_ratios_with_their_rounds(capsys):
+    """`swingup bench --compare` prints tables, here from the committed run's figures."""
+    import json
+    from pathlib import Path
+
+    from swingup.cli import _comparison_rows, _print_comparison
+
+    bench = Path(__file__).resolve().parents[1] / "benchmarks" / "bench.json"
+    compare = json.loads(bench.read_text())["compare"]
+    croc, torch = _comparison_rows(compare)
+    row = compare["crocoddyl"]["H10"]
+    lo, hi = row["ratio_crocoddyl_best_over_swingup_ilqr_range"]
+    value = row["ratio_crocoddyl_best_over_swingup_ilqr"]
+    assert (
+        croc[0][0] == "H10" and f"crocoddyl / iLQR {value:.2f}x ({lo:.2f}-{hi:.2f})" in croc[0][1]
+    )
+    assert [label for label, _ in torch] == list(compare["pytorch_mppi"])
+    for label, text in torch:  # pytorch_mppi's NaN controls are flagged
+        assert ("NaN controls" in text) != compare["pytorch_mppi"][label][
+            "pytorch_mppi_controls_finite"
+        ]
+    _print_comparison(compare)
+    out = capsys.readouterr().out
+    assert "pinocchio's ABA" in out and "K4096-H50" in out

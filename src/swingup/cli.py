@@ -408,6 +408,53 @@ def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
     console.print(table)
 
 
+def _comparison_rows(compare: dict) -> tuple[list, list]:
+    """The rows of ``swingup bench --compare``'s two tables (crocoddyl, pytorch_mppi): warm
+    medians over the interleaved rounds and the ratios (median of the per-round ratios,
+    their range); the rest is in ``--json``."""
+
+    def ratio(row, key):
+        lo, hi = row[f"{key}_range"]
+        return f"{row[key]:.2f}x ({lo:.2f}-{hi:.2f})"
+
+    croc = []
+    for h, row in compare["crocoddyl"].items():
+        ms = {k: row[k]["warm_median_ms"] for k in row if isinstance(row[k], dict)}
+        croc.append(
+            (
+                h,
+                f"swingup iLQR {ms['swingup_ilqr']:.3f} ms, DDP {ms['swingup_ddp']:.3f} ms; "
+                f"crocoddyl FDDP {ms['crocoddyl_fddp']:.3f} ms, DDP {ms['crocoddyl_ddp']:.3f} ms;"
+                f" crocoddyl / iLQR {ratio(row, 'ratio_crocoddyl_best_over_swingup_ilqr')}, "
+                f"/ DDP {ratio(row, 'ratio_crocoddyl_best_over_swingup_ddp')}",
+            )
+        )
+    torch = []
+    for case, row in compare["pytorch_mppi"].items():
+        nan = "" if row["pytorch_mppi_controls_finite"] else " (pytorch_mppi gave NaN controls)"
+        torch.append(
+            (
+                case,
+                f"swingup {row['swingup_warm_median_ms']:.3f} ms; pytorch_mppi 1 thread "
+                f"{row['pytorch_mppi_1_thread_warm_median_ms']:.2f} ms, 2 threads "
+                f"{row['pytorch_mppi_2_threads_warm_median_ms']:.2f} ms; "
+                f"ratio {ratio(row, 'ratio_pytorch_mppi_over_swingup')}{nan}",
+            )
+        )
+    return croc, torch
+
+
+def _print_comparison(compare: dict) -> None:
+    dyn = compare["dynamics_vs_pinocchio_aba"]
+    typer.echo(
+        f"accelerations vs pinocchio's ABA: max error {dyn['max_abs_error']:.1e} "
+        f"(|a| up to {dyn['max_abs_acceleration']:.0f})"
+    )
+    croc, torch = _comparison_rows(compare)
+    _print_table("crocoddyl, same problem and states (medians of interleaved rounds)", croc)
+    _print_table("pytorch_mppi, float32, same states (medians of interleaved rounds)", torch)
+
+
 # --- commands ------------------------------------------------------------------------------
 
 
@@ -1021,7 +1068,7 @@ def bench(
         ]
         _print_table("closed-loop episodes under vmap", batched)
         if "compare" in report:
-            typer.echo(json.dumps(report["compare"], indent=2))
+            _print_comparison(report["compare"])
         if json_out is not None:
             json_out.write_text(json.dumps(report, indent=2))
             typer.echo(f"written: {json_out}")
