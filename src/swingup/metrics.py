@@ -39,6 +39,14 @@ def steps_to_goal(errors: np.ndarray, threshold: float = GOAL_THRESHOLD) -> int 
     return int(below[0]) if below.size else None
 
 
+def ran_away(states, controls) -> np.ndarray:
+    """Which runs ``states`` (..., N+1, n), ``controls`` (..., N, m) reached a non-finite
+    state or control: a closed loop that ran away (e.g. the paper's MPPI, which has no
+    force limit); shape (...)."""
+    finite = np.isfinite(states).all(axis=(-2, -1)) & np.isfinite(controls).all(axis=(-2, -1))
+    return ~finite
+
+
 def episode_metrics(
     states: np.ndarray,
     controls: np.ndarray,

@@ -15,7 +15,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator, MultipleLocator, NullFormatter
 
-from swingup.metrics import GOAL_THRESHOLD
+from swingup.metrics import GOAL_THRESHOLD, ran_away
 
 #: (label, unit, is an angle) of each state, in the order of paper eq. (1).
 STATE_LABELS = (
@@ -152,7 +152,7 @@ def finite_runs(runs: dict[str, tuple[np.ndarray, np.ndarray, int]]):
     kept, notes = {}, []
     for label, (states, controls, bold) in runs.items():
         states, controls = np.asarray(states), np.asarray(controls)
-        ok = np.isfinite(states).all(axis=(-2, -1)) & np.isfinite(controls).all(axis=(-2, -1))
+        ok = ~ran_away(states, controls)
         if ok.all():
             kept[label] = (states, controls, bold)
             continue

@@ -57,7 +57,7 @@ from swingup.experiments.build import (
     build_problem,
     ddp_settings,
 )
-from swingup.metrics import GOAL_THRESHOLD, episode_metrics, goal_error
+from swingup.metrics import GOAL_THRESHOLD, episode_metrics, goal_error, ran_away
 from swingup.runner import atomic_open, prepare_output_dir, write_figure, write_json, write_npz
 from swingup.sim import simulate, simulate_timed
 from swingup.solvers import ddp
@@ -315,9 +315,7 @@ def run_metrics(raw: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     m["tv_u"] = _total_variation(controls[..., 0])
     m["tv_angles"] = np.degrees(_total_variation(states[..., [2, 4]], axis=-2).sum(-1))
     m["goal_error"] = np.asarray(goal_error(states))
-    m["ran_away"] = ~(
-        np.isfinite(states).all(axis=(-2, -1)) & np.isfinite(controls).all(axis=(-2, -1))
-    )
+    m["ran_away"] = ran_away(states, controls)
     for key in ("final_error", "effort", "final_p", "tv_u", "tv_angles"):
         m[key] = np.where(m["ran_away"], np.inf, m[key])
     m["max_u"] = np.where(np.isnan(m["max_u"]), np.inf, m["max_u"])  # NaN controls
