@@ -145,6 +145,12 @@ def test_crocoddyl_solves_the_same_problem():
         bc.interleaved_rounds({}, rounds=0)
     # the bare-loop replay repeats the closed loop's solves exactly
     assert row["swingup_ilqr"]["replay_max_control_gap"] < 1e-9
+    # the hand-written Numba iLQR, timed in the same rounds, returns swingup's controls
+    assert row["handwritten_max_control_gap"] < 1e-8
+    hand = np.array(row["handwritten_numba_ilqr"]["warm_median_ms_rounds"])
+    assert row["ratio_handwritten_over_swingup_ilqr"] == pytest.approx(
+        np.median(hand / np.array(row["swingup_ilqr"]["warm_median_ms_rounds"]))
+    )
 
 
 @needs_torch

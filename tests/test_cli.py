@@ -252,6 +252,8 @@ def test_bench_compare_prints_ratios_with_their_rounds(capsys):
     assert (
         croc[0][0] == "H10" and f"crocoddyl / iLQR {value:.2f}x ({lo:.2f}-{hi:.2f})" in croc[0][1]
     )
+    hand = row["ratio_handwritten_over_swingup_ilqr"]
+    assert f"/ swingup iLQR {hand:.2f}x" in croc[0][1]
     assert [label for label, _ in torch] == list(compare["pytorch_mppi"])
     for label, text in torch:  # pytorch_mppi's NaN controls are flagged
         assert ("NaN controls" in text) != compare["pytorch_mppi"][label][

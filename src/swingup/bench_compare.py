@@ -1,5 +1,6 @@
-"""swingup beside crocoddyl (C++ DDP/FDDP) and pytorch_mppi on the same problems, timed in
-the same process (``swingup bench --compare``; needs ``pip install '.[bench]'``).
+"""swingup beside crocoddyl (C++ DDP/FDDP), a hand-written Numba iLQR
+(``swingup.bench_handwritten``) and pytorch_mppi on the same problems, timed in the same
+process (``swingup bench --compare``; needs ``pip install '.[bench]'``).
 
 The pinocchio model
 -------------------
@@ -247,7 +248,7 @@ def _closed_loop_and_replay(controller, horizon: int, steps: int) -> dict:
         times, controls = replay(controller, states)
         out["replay_max_control_gap"] = max(
             out.get("replay_max_control_gap", 0.0),
-            float(np.max(np.abs(controls - np.asarray(run.controls)))),
+            float(np.max(np.abs(controls - out["controls"]))),
         )
         return times
 
@@ -257,6 +258,7 @@ def _closed_loop_and_replay(controller, horizon: int, steps: int) -> dict:
         "cost": np.asarray(run.info.cost),
         "compile_s": run.compile_time,
         "states": states,
+        "controls": np.asarray(run.controls),
         "finite": bool(np.isfinite(np.asarray(run.states)).all()),
         "replay": again,
     }
@@ -351,23 +353,30 @@ def _summary(run: dict, rounds_ms: list[float]) -> dict:
 
 
 def compare_crocoddyl(horizons=(10, 50), steps: int = 100, rounds: int = ROUNDS) -> dict:
-    """swingup iLQR / DDP vs crocoddyl FDDP / DDP, warm MPC step, same process, on the
-    states of swingup's iLQR closed loop (its DDP runs its own loop from the same x0).
-    Both sides are timed solving from those states in a bare loop (``replay``), in
-    ``rounds`` interleaved rounds (``interleaved_rounds``); the ratios are medians of the
-    per-round ratios (their range beside them).  The ``closed_loop`` ratios use swingup's
-    times inside its closed loop instead."""
+    """swingup iLQR / DDP vs crocoddyl FDDP / DDP and the hand-written Numba iLQR
+    (``swingup.bench_handwritten``), warm MPC step, same process, on the states of
+    swingup's iLQR closed loop (its DDP runs its own loop from the same x0).  Every tool is
+    timed solving from those states in a bare loop (``replay``), in ``rounds`` interleaved
+    rounds (``interleaved_rounds``); the ratios are medians of the per-round ratios (their
+    range beside them).  The ``closed_loop`` ratios use swingup's times inside its closed
+    loop instead.  The Numba loop starts from swingup's initial plan, so it must return
+    swingup's iLQR controls (``handwritten_max_control_gap``)."""
+    from swingup.bench_handwritten import handwritten_mpc, swingup_initial_plan
+
     out = {}
     for H in horizons:
         ilqr, ddp = swingup_mpc(H, steps, False), swingup_mpc(H, steps, True)
-        fddp = crocoddyl_mpc(ilqr["states"], H, "SolverFDDP")
-        croc_ddp = crocoddyl_mpc(ilqr["states"], H, "SolverDDP")
+        states, plan = ilqr["states"], swingup_initial_plan(H)
+        fddp = crocoddyl_mpc(states, H, "SolverFDDP")
+        croc_ddp = crocoddyl_mpc(states, H, "SolverDDP")
+        hand = handwritten_mpc(states, H, *plan)
         ms = interleaved_rounds(
             {
                 "swingup_ilqr": ilqr["replay"],
                 "swingup_ddp": ddp["replay"],
-                "crocoddyl_fddp": _timer(crocoddyl_mpc, ilqr["states"], H, "SolverFDDP"),
-                "crocoddyl_ddp": _timer(crocoddyl_mpc, ilqr["states"], H, "SolverDDP"),
+                "crocoddyl_fddp": _timer(crocoddyl_mpc, states, H, "SolverFDDP"),
+                "crocoddyl_ddp": _timer(crocoddyl_mpc, states, H, "SolverDDP"),
+                "handwritten_numba_ilqr": _timer(handwritten_mpc, states, H, *plan),
             },
             rounds,
         )
@@ -377,9 +386,17 @@ def compare_crocoddyl(horizons=(10, 50), steps: int = 100, rounds: int = ROUNDS)
             "swingup_ddp": _summary(ddp, ms["swingup_ddp"]),
             "crocoddyl_fddp": _summary(fddp, ms["crocoddyl_fddp"]),
             "crocoddyl_ddp": _summary(croc_ddp, ms["crocoddyl_ddp"]),
+            "handwritten_numba_ilqr": {
+                **_summary(hand, ms["handwritten_numba_ilqr"]),
+                "compile_s": hand["compile_s"],
+            },
             # same states, same problem: the optimal costs must agree
             "max_rel_cost_gap_ilqr_vs_fddp_warm": float(
                 np.max(np.abs(ilqr["cost"] - fddp["cost"])[1:] / np.abs(fddp["cost"][1:]))
+            ),
+            # same algorithm from the same plan: the same controls
+            "handwritten_max_control_gap": float(
+                np.max(np.abs(hand["controls"] - ilqr["controls"]))
             ),
         }
         best_croc = np.minimum(ms["crocoddyl_fddp"], ms["crocoddyl_ddp"])
@@ -390,6 +407,9 @@ def compare_crocoddyl(horizons=(10, 50), steps: int = 100, rounds: int = ROUNDS)
             row[f"ratio_crocoddyl_best_over_swingup_{name}_closed_loop"] = float(
                 np.median(best_croc) / row[f"swingup_{name}"]["closed_loop_warm_median_ms"]
             )
+        ratio = _ratio_summary(ms["handwritten_numba_ilqr"], ms["swingup_ilqr"])
+        row["ratio_handwritten_over_swingup_ilqr"] = ratio["median"]
+        row["ratio_handwritten_over_swingup_ilqr_range"] = [ratio["min"], ratio["max"]]
         out[f"H{H}"] = row
     return out
 

@@ -409,7 +409,8 @@ def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
 
 
 def _comparison_rows(compare: dict) -> tuple[list, list]:
-    """The rows of ``swingup bench --compare``'s two tables (crocoddyl, pytorch_mppi): warm
+    """The rows of ``swingup bench --compare``'s two tables (crocoddyl and the hand-written
+    Numba iLQR, pytorch_mppi): warm
     medians over the interleaved rounds and the ratios (median of the per-round ratios,
     their range); the rest is in ``--json``."""
 
@@ -426,7 +427,9 @@ def _comparison_rows(compare: dict) -> tuple[list, list]:
                 f"swingup iLQR {ms['swingup_ilqr']:.3f} ms, DDP {ms['swingup_ddp']:.3f} ms; "
                 f"crocoddyl FDDP {ms['crocoddyl_fddp']:.3f} ms, DDP {ms['crocoddyl_ddp']:.3f} ms;"
                 f" crocoddyl / iLQR {ratio(row, 'ratio_crocoddyl_best_over_swingup_ilqr')}, "
-                f"/ DDP {ratio(row, 'ratio_crocoddyl_best_over_swingup_ddp')}",
+                f"/ DDP {ratio(row, 'ratio_crocoddyl_best_over_swingup_ddp')}; "
+                f"hand-written Numba iLQR {ms['handwritten_numba_ilqr']:.3f} ms, "
+                f"/ swingup iLQR {ratio(row, 'ratio_handwritten_over_swingup_ilqr')}",
             )
         )
     torch = []
@@ -451,7 +454,11 @@ def _print_comparison(compare: dict) -> None:
         f"(|a| up to {dyn['max_abs_acceleration']:.0f})"
     )
     croc, torch = _comparison_rows(compare)
-    _print_table("crocoddyl, same problem and states (medians of interleaved rounds)", croc)
+    _print_table(
+        "crocoddyl and a hand-written Numba iLQR, same problem and states "
+        "(medians of interleaved rounds; ratio > 1: swingup faster)",
+        croc,
+    )
     _print_table("pytorch_mppi, float32, same states (medians of interleaved rounds)", torch)
 
 

@@ -1,0 +1,60 @@
+"""The hand-written Numba iLQR of the comparison (``swingup.bench_handwritten``): its model
+step, analytic Jacobians and cost equal swingup's, and in MPC it returns swingup's iLQR
+controls and iteration counts from the same states and initial plan."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+pytest.importorskip("numba", reason="needs Numba (the [test] or [bench] extra)")
+
+from swingup import bench_compare as bc  # noqa: E402
+from swingup import bench_handwritten as hw  # noqa: E402
+from swingup.control import DDPController  # noqa: E402
+from swingup.solvers.ddp import DDPSettings  # noqa: E402
+
+
+@pytest.mark.parametrize("horizon", [10, 50])  # dt 0.05 and 0.01
+def test_step_and_jacobians_match_jax(horizon):
+    problem = bc.shared_problem(horizon)
+    step = hw.kernels().step
+    c = np.array([float(v) for v in problem.dynamics.system._coefficients()])
+
+    def step_z(z):
+        return problem.dynamics.step(z[:6], z[6:])
+
+    jacobian = jax.jit(jax.jacfwd(step_z))
+    rng = np.random.default_rng(horizon)
+    for _ in range(25):
+        z = np.concatenate([rng.uniform(-3.0, 3.0, 6), rng.uniform(-40.0, 40.0, 1)])
+        out, jac, fx, fu = np.zeros(6), np.zeros((3, 7)), np.zeros((6, 6)), np.zeros(6)
+        step(z[:6], z[6], c, bc.dt_for(horizon), out, jac, fx, fu)
+        J = np.asarray(jacobian(jnp.asarray(z)))
+        np.testing.assert_allclose(out, np.asarray(step_z(jnp.asarray(z))), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(fx, J[:, :6], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fu, J[:, 6], rtol=0, atol=1e-12)
+
+
+def test_state_weight_matrix_is_the_shared_cost():
+    cost = bc.shared_problem(10).cost
+    P = hw.state_weight_matrix()
+    x, u = np.random.default_rng(0).uniform(-2.0, 2.0, 6), 3.0
+    ours = x @ P @ x + bc.PAPER_R * u**2
+    assert ours == pytest.approx(float(cost.stage(jnp.asarray(x), jnp.asarray([u]))), rel=1e-13)
+    assert bc.TERMINAL_SCALE * x @ P @ x == pytest.approx(float(cost.terminal(jnp.asarray(x))))
+
+
+@pytest.mark.parametrize("horizon", [10, 50])
+def test_mpc_returns_swingups_ilqr_controls(horizon):
+    """Same algorithm, same states, same initial plan: the same controls, iterations and
+    costs as swingup's iLQR in its closed loop, step after step."""
+    controller = DDPController(bc.shared_problem(horizon), DDPSettings(50, False))
+    ours = bc._closed_loop_and_replay(controller, horizon, steps=25)
+    theirs = hw.handwritten_mpc(ours["states"], horizon, *hw.swingup_initial_plan(horizon))
+    assert theirs["compile_s"] > 0 and np.all(theirs["times"] > 0)
+    np.testing.assert_allclose(theirs["controls"], ours["controls"], rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(theirs["iterations"], ours["iterations"])
+    np.testing.assert_allclose(theirs["cost"], ours["cost"], rtol=1e-10)
