@@ -52,13 +52,18 @@ def build_plant(config: Config) -> Plant:
 
 
 def build_cost(config: Config) -> TrackingCost:
+    """The config's tracking cost.  All-zero ``angle_cos`` weights (the ``paper`` and
+    ``bogdanov`` presets) build no angle feature at all (``angle_cos=None``): its cosines
+    would still be computed, two per sample and step in MPPI's rollouts (K = 4096,
+    H = 50: 1.7 -> 1.5 ms, benchmarks/RESULTS.md).  A sweep over these weights that
+    includes zero therefore compiles that cell's program apart."""
     c = config.cost
     return TrackingCost(
         Q=jnp.asarray(c.Q),
         R=c.R,
         terminal_scale=c.terminal_scale,
         target=jnp.asarray(c.target),
-        angle_cos=jnp.asarray(c.angle_cos),
+        angle_cos=jnp.asarray(c.angle_cos) if any(w != 0 for w in c.angle_cos) else None,
         cart_wall=c.cart_wall,
         cart_limit=c.cart_limit,
     )
