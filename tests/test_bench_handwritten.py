@@ -58,3 +58,59 @@ def test_mpc_returns_swingups_ilqr_controls(horizon):
     np.testing.assert_allclose(theirs["controls"], ours["controls"], rtol=0, atol=1e-8)
     np.testing.assert_array_equal(theirs["iterations"], ours["iterations"])
     np.testing.assert_allclose(theirs["cost"], ours["cost"], rtol=1e-10)
+
+
+def test_mppi_update_matches_swingups_for_the_same_noise():
+    """Given the same perturbations, the Numba MPPI step makes swingup's update
+    (``mppi.update``, float64) and returns its first control, the plan shifted.  (A
+    temperature far above the paper's 0.1 spreads the weight over many samples.)"""
+    from swingup.config import apply_overrides
+    from swingup.experiments import build_problem, get_preset
+    from swingup.solvers import mppi
+
+    K, H = 200, 50
+    problem = build_problem(apply_overrides(get_preset("paper"), {"dt": bc.dt_for(H)}), H)
+    lam = 1e6
+    settings = mppi.MPPISettings(samples=K, sigma=bc.MPPI_SIGMA, temperature=lam)
+    rng = np.random.default_rng(0)
+    x0, us = np.asarray(bc.X0), rng.uniform(-5.0, 5.0, H)
+    eps = rng.normal(0.0, bc.MPPI_SIGMA, (K, H))
+    eps[3, 10] = 1e200  # a sample that runs away gets no weight on either side
+    sigma = jnp.asarray([bc.MPPI_SIGMA])
+    ours = mppi.update(
+        problem,
+        jnp.asarray(x0),
+        jnp.asarray(us)[:, None],
+        jnp.asarray(eps)[..., None],
+        sigma,
+        settings,
+    )
+    assert float(ours.weights[3]) == 0.0 and float(ours.effective_samples) > 5.0
+    c = np.array([float(v) for v in problem.dynamics.system._coefficients()])
+    plan, weights = us.copy(), np.zeros(K)
+    u = hw.kernels().mppi_step(
+        x0,
+        plan,
+        eps,
+        weights,
+        False,
+        c,
+        bc.dt_for(H),
+        np.asarray(bc.PAPER_Q),
+        bc.PAPER_R,
+        bc.TERMINAL_SCALE,
+        lam,
+        bc.MPPI_SIGMA,
+    )
+    new = np.asarray(ours.us)[:, 0]
+    assert u == pytest.approx(new[0], rel=1e-10)
+    np.testing.assert_allclose(plan[:-1], new[1:], rtol=1e-10)
+    np.testing.assert_allclose(weights / weights.sum(), np.asarray(ours.weights), atol=1e-12)
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+def test_mppi_mpc_runs_on_swingups_states(parallel):
+    states = np.tile(np.asarray(bc.X0), (4, 1))
+    run = hw.handwritten_mppi_mpc(64, 10, states, parallel)
+    assert run["finite"] and np.all(run["times"] > 0) and run["controls"].shape == (4,)
+    assert run["threads"] >= 1

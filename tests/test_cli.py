@@ -255,6 +255,9 @@ def test_bench_compare_prints_ratios_with_their_rounds(capsys):
     hand = row["ratio_handwritten_over_swingup_ilqr"]
     assert f"/ swingup iLQR {hand:.2f}x" in croc[0][1]
     assert [label for label, _ in torch] == list(compare["pytorch_mppi"])
+    mppi_row = compare["pytorch_mppi"]["K1024-H50"]
+    hand = mppi_row["ratio_handwritten_over_swingup"]
+    assert "hand-written Numba MPPI (float64)" in torch[1][1] and f"{hand:.2f}x" in torch[1][1]
     for label, text in torch:  # pytorch_mppi's NaN controls are flagged
         assert ("NaN controls" in text) != compare["pytorch_mppi"][label][
             "pytorch_mppi_controls_finite"

@@ -68,6 +68,7 @@ def dt_for(horizon: int) -> float:
 
 
 X0 = (0.0, 0.0, 0.3, 0.0, 0.3, 0.0)
+MPPI_SIGMA, MPPI_TEMPERATURE = 80.0, 0.1  # the paper's MPPI: sigma [N], lambda
 FORCE_LIMIT = None  # the paper has no force limit
 TORQUE_PENALTY = 1e14  # crocoddyl: weight on the two joint torques (exactly zero in swingup)
 
@@ -466,12 +467,12 @@ def pytorch_mppi_mpc(
         step,
         running,
         6,
-        torch.tensor([[80.0**2]], dtype=tdtype),
+        torch.tensor([[MPPI_SIGMA**2]], dtype=tdtype),
         num_samples=samples,
         horizon=horizon,
         device="cpu",
         terminal_state_cost=terminal,
-        lambda_=0.1,
+        lambda_=MPPI_TEMPERATURE,
         U_init=torch.zeros(horizon, 1, dtype=tdtype),  # as swingup's (default: a random draw)
     )
     times, finite = [], True
@@ -494,29 +495,36 @@ def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str) -> dict
 
     config = apply_overrides(get_preset("paper"), {"dt": dt_for(horizon)})
     problem = build_problem(config, horizon)
-    settings = MPPISettings(samples=samples, sigma=80.0, temperature=0.1, dtype=dtype)
+    settings = MPPISettings(
+        samples=samples, sigma=MPPI_SIGMA, temperature=MPPI_TEMPERATURE, dtype=dtype
+    )
     return _closed_loop_and_replay(MPPIController(problem, settings), horizon, steps)
 
 
 def compare_pytorch_mppi(
     cases=((100, 10), (1024, 50), (4096, 50)), steps: int = 60, rounds: int = ROUNDS
 ) -> dict:
-    """swingup MPPI vs pytorch_mppi at equal K and H (float32 both), warm MPC step: both
-    solve from the states of swingup's closed loop in a bare loop (``dt_for(H)``, i.e. the
-    paper's 0.5 s horizon, as for crocoddyl: at 50 ms the H = 50 closed loops run away,
-    the cart 136 m off within 60 steps, and pytorch_mppi's own closed loop at K = 100 ran
-    to NaN states, so its times were of NaN arithmetic).  ``pytorch_mppi_controls_finite``
-    is False where pytorch_mppi returned a NaN control: at σ = 80 N some samples overflow
-    float32 and its weights do not exclude their NaN costs (swingup gives them weight 0);
-    it still simulates and weighs all K samples, so its time is that of the full solve.
+    """swingup MPPI vs pytorch_mppi at equal K and H (float32 both) and the hand-written
+    Numba MPPI (float64, ``swingup.bench_handwritten``), warm MPC step: all solve from the
+    states of swingup's closed loop in a bare loop (``dt_for(H)``, i.e. the paper's 0.5 s
+    horizon, as for crocoddyl: at 50 ms the H = 50 closed loops run away, the cart 136 m
+    off within 60 steps, and pytorch_mppi's own closed loop at K = 100 ran to NaN states,
+    so its times were of NaN arithmetic).  ``pytorch_mppi_controls_finite`` is False where
+    pytorch_mppi returned a NaN control: at σ = 80 N some samples overflow float32 and its
+    weights do not exclude their NaN costs (swingup gives them weight 0); it still
+    simulates and weighs all K samples, so its time is that of the full solve.
 
-    pytorch_mppi runs with 1 and with 2 torch threads (on a busy 2-core machine two
-    threads can be far slower; they get 10 states); the ratio, a median of per-round
-    ratios over ``rounds`` interleaved rounds (``interleaved_rounds``), uses the faster."""
+    pytorch_mppi runs with 1 and with 2 torch threads, the Numba loop serial and with its
+    samples spread over Numba's threads (on a busy 2-core machine two threads can be far
+    slower; the 2-thread runs get 10 states); each ratio, a median of per-round ratios
+    over ``rounds`` interleaved rounds (``interleaved_rounds``), uses the faster variant."""
+    from swingup.bench_handwritten import handwritten_mppi_mpc
+
     out = {}
     for K, H in cases:
         run = swingup_mppi_mpc(K, H, steps, "float32")
         finite: list[bool] = []
+        hand_finite: list[bool] = []
         states = run["states"]
         ms = interleaved_rounds(
             {
@@ -527,24 +535,35 @@ def compare_pytorch_mppi(
                 "pytorch_mppi_2_threads": _timer(
                     pytorch_mppi_mpc, K, H, states[:10], "float32", 2, finite=finite
                 ),
+                "handwritten_numba_serial": _timer(
+                    handwritten_mppi_mpc, K, H, states, False, finite=hand_finite
+                ),
+                "handwritten_numba_parallel": _timer(
+                    handwritten_mppi_mpc, K, H, states[:10], True, finite=hand_finite
+                ),
             },
             rounds,
         )
         theirs = np.minimum(ms["pytorch_mppi_1_thread"], ms["pytorch_mppi_2_threads"])
+        hand = np.minimum(ms["handwritten_numba_serial"], ms["handwritten_numba_parallel"])
         ratio = _ratio_summary(theirs, ms["swingup"])
+        hand_ratio = _ratio_summary(hand, ms["swingup"])
+        medians = {f"{name}_warm_median_ms": float(np.median(v)) for name, v in ms.items()}
         out[f"K{K}-H{H}"] = {
             "dt": dt_for(H),
             "rounds": rounds,
             "swingup_closed_loop_finite": run["finite"],
             "pytorch_mppi_controls_finite": all(finite),
-            "swingup_warm_median_ms": float(np.median(ms["swingup"])),
+            "handwritten_controls_finite": all(hand_finite),
+            **medians,
             "swingup_warm_median_ms_rounds": ms["swingup"],
             "swingup_closed_loop_warm_median_ms": 1e3 * float(np.median(run["times"][1:])),
-            "pytorch_mppi_1_thread_warm_median_ms": float(np.median(ms["pytorch_mppi_1_thread"])),
-            "pytorch_mppi_2_threads_warm_median_ms": float(np.median(ms["pytorch_mppi_2_threads"])),
             "pytorch_mppi_best_warm_median_ms_rounds": theirs.tolist(),
+            "handwritten_best_warm_median_ms_rounds": hand.tolist(),
             "ratio_pytorch_mppi_over_swingup": ratio["median"],
             "ratio_pytorch_mppi_over_swingup_range": [ratio["min"], ratio["max"]],
+            "ratio_handwritten_over_swingup": hand_ratio["median"],
+            "ratio_handwritten_over_swingup_range": [hand_ratio["min"], hand_ratio["max"]],
             "replay_max_control_gap": run["replay_max_control_gap"],
         }
     return out

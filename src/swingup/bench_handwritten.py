@@ -34,6 +34,9 @@ from types import SimpleNamespace
 import numpy as np
 
 from swingup.bench_compare import (
+    MPPI_SIGMA,
+    MPPI_TEMPERATURE,
+    PAPER_Q,
     PAPER_R,
     TERMINAL_SCALE,
     X0,
@@ -291,12 +294,69 @@ def _kernels():
         reg[0], reg[1], reg[2] = mu1, mu2, delta
         return u, cost, iterations
 
+    @njit
+    def wrapped_state_cost(x, Q):
+        """sum_i Q_i e_i^2 with the angle errors wrapped (``costs.wrap_angle``)."""
+        total = 0.0
+        for i in range(6):
+            e = x[i]
+            if i == 2 or i == 4:
+                e = e - 2.0 * np.pi * np.floor((e + np.pi) / (2.0 * np.pi))
+                e = e - 2.0 * np.pi if e >= np.pi else e
+                e = e + 2.0 * np.pi if e < -np.pi else e
+            total += Q[i] * e * e
+        return total
+
+    def mppi_step(x0, us, eps, costs, draw, c, dt, Q, R, s, lam, sigma):
+        """One MPC step of MPPI (``mppi.solve`` inside ``MPPIController.step`` at the
+        ``paper`` settings: one iteration, no force limit): the K rollouts, one sample
+        after another, each drawing its noise (``draw``; else ``eps`` (K, H) is given),
+        the weights, the update of ``us`` (H,) in place; returns the first control and
+        leaves ``us`` shifted for the next step.  ``costs`` (K,) is scratch."""
+        K, H = eps.shape
+        for k in numba.prange(K):
+            x, x_next = x0.copy(), np.empty(6)
+            no_jacobian, fx, fu = np.empty((0, 0)), np.empty((0, 0)), np.empty(0)
+            total = control = 0.0
+            for t in range(H):
+                if draw:
+                    eps[k, t] = sigma * np.random.standard_normal()
+                v = us[t] + eps[k, t]
+                total += wrapped_state_cost(x, Q) + R * v * v
+                control += us[t] * eps[k, t]
+                step(x, v, c, dt, x_next, no_jacobian, fx, fu)
+                x, x_next = x_next, x
+            total += s * wrapped_state_cost(x, Q)
+            costs[k] = total + lam * control / (sigma * sigma) if np.isfinite(total) else np.inf
+        best = np.inf
+        for k in range(K):
+            best = min(best, costs[k])
+        if np.isfinite(best):  # else no finite sample: keep the plan
+            norm = 0.0
+            for k in range(K):  # the weights, in place of the costs
+                costs[k] = np.exp(-(costs[k] - best) / lam) if np.isfinite(costs[k]) else 0.0
+                norm += costs[k]
+            new = np.empty(H)
+            for t in range(H):
+                acc = 0.0
+                for k in range(K):
+                    if costs[k] > 0.0:
+                        acc += costs[k] * eps[k, t]
+                new[t] = us[t] + acc / norm
+            if np.all(np.isfinite(new)):
+                us[:] = new
+        u = us[0]
+        us[: H - 1] = us[1:].copy()  # ``mpc.shift``
+        return u
+
     return SimpleNamespace(
         accelerations=accelerations,
         step=step,
         forward=forward,
         backward=backward,
         mpc_step=mpc_step,
+        mppi_step=njit(mppi_step),
+        mppi_step_parallel=numba.njit(parallel=True, error_model="numpy")(mppi_step),
     )
 
 
@@ -375,4 +435,37 @@ def handwritten_mpc(states: np.ndarray, horizon: int, us0: np.ndarray, xs0: np.n
         "cost": np.array(costs),
         "iterations": np.array(iterations),
         "compile_s": compile_s,
+    }
+
+
+def handwritten_mppi_mpc(
+    samples: int, horizon: int, states: np.ndarray, parallel: bool = False
+) -> dict:
+    """The Numba MPPI (``mppi_step``; with ``parallel`` the samples spread over Numba's
+    threads) solving from each of ``states`` in turn, its plan shifted between the calls,
+    on the paper's MPPI problem at ``dt_for(horizon)`` (pytorch_mppi's): per-solve times,
+    controls, whether all were finite, the compile time and the thread count."""
+    import numba
+
+    k = kernels()
+    step = k.mppi_step_parallel if parallel else k.mppi_step
+    c = np.array([float(v) for v in CartDoublePendulum()._coefficients()])
+    problem = (c, dt_for(horizon), np.array(PAPER_Q), PAPER_R, TERMINAL_SCALE)
+    settings = (MPPI_TEMPERATURE, MPPI_SIGMA)
+    eps, costs = np.zeros((samples, horizon)), np.zeros(samples)
+    t0 = time.perf_counter()
+    step(np.asarray(states[0], float), np.zeros(horizon), eps, costs, True, *problem, *settings)
+    compile_s = time.perf_counter() - t0
+    us = np.zeros(horizon)
+    times, controls = [], []
+    for x in np.asarray(states, dtype=float):
+        t0 = time.perf_counter()
+        controls.append(step(x, us, eps, costs, True, *problem, *settings))
+        times.append(time.perf_counter() - t0)
+    return {
+        "times": np.array(times),
+        "controls": np.array(controls),
+        "finite": bool(np.isfinite(controls).all()),
+        "compile_s": compile_s,
+        "threads": numba.get_num_threads() if parallel else 1,
     }

@@ -410,7 +410,7 @@ def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
 
 def _comparison_rows(compare: dict) -> tuple[list, list]:
     """The rows of ``swingup bench --compare``'s two tables (crocoddyl and the hand-written
-    Numba iLQR, pytorch_mppi): warm
+    Numba iLQR; pytorch_mppi and the hand-written Numba MPPI): warm
     medians over the interleaved rounds and the ratios (median of the per-round ratios,
     their range); the rest is in ``--json``."""
 
@@ -441,7 +441,10 @@ def _comparison_rows(compare: dict) -> tuple[list, list]:
                 f"swingup {row['swingup_warm_median_ms']:.3f} ms; pytorch_mppi 1 thread "
                 f"{row['pytorch_mppi_1_thread_warm_median_ms']:.2f} ms, 2 threads "
                 f"{row['pytorch_mppi_2_threads_warm_median_ms']:.2f} ms; "
-                f"ratio {ratio(row, 'ratio_pytorch_mppi_over_swingup')}{nan}",
+                f"ratio {ratio(row, 'ratio_pytorch_mppi_over_swingup')}{nan}; hand-written "
+                f"Numba MPPI (float64) {row['handwritten_numba_serial_warm_median_ms']:.2f} ms"
+                f" serial, {row['handwritten_numba_parallel_warm_median_ms']:.2f} ms parallel,"
+                f" ratio {ratio(row, 'ratio_handwritten_over_swingup')}",
             )
         )
     return croc, torch
@@ -459,7 +462,11 @@ def _print_comparison(compare: dict) -> None:
         "(medians of interleaved rounds; ratio > 1: swingup faster)",
         croc,
     )
-    _print_table("pytorch_mppi, float32, same states (medians of interleaved rounds)", torch)
+    _print_table(
+        "pytorch_mppi (float32) and a hand-written Numba MPPI, same states "
+        "(medians of interleaved rounds)",
+        torch,
+    )
 
 
 # --- commands ------------------------------------------------------------------------------
