@@ -26,10 +26,12 @@ a plain ``jax.jit`` call of ``controller.step`` took 0.27-0.44 ms (profiled with
 - the controller is closed over, so its parameters are compile-time constants (XLA
   folds them: DDP's warm step 0.155 -> 0.11 ms against passing them in), and what the
   step carries from one call to the next -- last control, step info, controller state
-  -- travels as one float64 vector, donated and updated in place; the host reads its
-  head (control and info).  Compiled steps are kept by the controller's layout *and*
-  values, so another episode of the same controller (another seed, another start)
-  reuses its program without compiling again (``MAX_CACHED`` programs are kept).
+  -- travels as one float64 vector, donated and updated in place, the program's only
+  output; the host copies its head (control and info) out of a zero-copy view (a second
+  output for the head cost ~2 us more per call).  Compiled steps are kept by the
+  controller's layout *and* values, so another episode of the same controller (another
+  seed, another start) reuses its program without compiling again (``MAX_CACHED``
+  programs are kept).
 
 Packing to float64 is exact for float32/float64 leaves, booleans, 8-32-bit integers and
 PRNG keys (carried as their raw ``uint32`` data); 64-bit integers must stay below 2**53
@@ -134,11 +136,11 @@ MAX_CACHED = 16
 _compiled: OrderedDict = OrderedDict()
 
 
-def _compile(controller, layout: Packing, carry: Packing, host: Packing, x0, vector):
-    """(the compiled ``(x, carry) -> (new carry, its head)`` of ``controller``, the seconds
-    its compilation took, whether it came from the cache), cached by the controller's
-    layout (``layout``) and values.  The carry packs (u, info, controller state), so its
-    first ``host.size`` entries are exactly the host vector of (u, info)."""
+def _compile(controller, layout: Packing, carry: Packing, x0, vector):
+    """(the compiled ``(x, carry) -> new carry`` of ``controller``, the seconds its
+    compilation took, whether it came from the cache), cached by the controller's layout
+    (``layout``) and values.  The carry packs (u, info, controller state), so its head is
+    the host vector of (u, info)."""
     key = (layout, carry, layout.pack_host(controller).tobytes())
     if key in _compiled:
         _compiled.move_to_end(key)
@@ -150,8 +152,7 @@ def _compile(controller, layout: Packing, carry: Packing, host: Packing, x0, vec
             u, state, info = controller.step(x, state)
             return carry.pack((u, info, state))
 
-        vector = run_once(once, x, vector)
-        return vector, vector[: host.size]
+        return run_once(once, x, vector)
 
     t0 = time.perf_counter()
     jitted = jax.jit(step, donate_argnums=1, compiler_options=COMPILER_OPTIONS)
@@ -199,7 +200,7 @@ class CompiledStep:
         zeros = _outputs(layout, Packing(state), controller, x0, state)
         self._carry, self._host = Packing((*zeros, state)), Packing(zeros)
         vector = self._carry.pack_host((*zeros, state))
-        compiled = _compile(controller, layout, self._carry, self._host, x0, vector)
+        compiled = _compile(controller, layout, self._carry, x0, vector)
         self._step, self.compile_time, self.from_cache = compiled
         self._vector = jnp.asarray(vector)
         self._last = np.zeros(self._host.size)
@@ -211,8 +212,9 @@ class CompiledStep:
             x = np.asarray(x, dtype=float)
         if x.shape != (self.state_dim,):
             raise ConfigError(f"state must have shape ({self.state_dim},), got {x.shape}")
-        self._vector, host = self._step(x, self._vector)
-        self._last = np.asarray(host)
+        self._vector = self._step(x, self._vector)
+        # the head, copied out of a view that is gone before the next call donates it
+        self._last = np.asarray(self._vector)[: self._host.size].copy()
         if self._u is not None:  # one array, packed first: slice it (no unflatten)
             return self._last[: self._u.size].reshape(self._u.shape).astype(self._u.dtype)
         return self._host.unpack_host(self._last)[0]
