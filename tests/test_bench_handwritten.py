@@ -21,7 +21,7 @@ from swingup.solvers.ddp import DDPSettings  # noqa: E402
 def test_step_and_jacobians_match_jax(horizon):
     problem = bc.shared_problem(horizon)
     step = hw.kernels().step
-    c = np.array([float(v) for v in problem.dynamics.system._coefficients()])
+    c = hw.model_coefficients()
 
     def step_z(z):
         return problem.dynamics.step(z[:6], z[6:])
@@ -47,17 +47,29 @@ def test_state_weight_matrix_is_the_shared_cost():
     assert bc.TERMINAL_SCALE * x @ P @ x == pytest.approx(float(cost.terminal(jnp.asarray(x))))
 
 
-@pytest.mark.parametrize("horizon", [10, 50])
-def test_mpc_returns_swingups_ilqr_controls(horizon):
+HANGING = (0.0, 0.0, np.pi, 0.0, np.pi, 0.0)
+
+
+@pytest.mark.parametrize("horizon, x0", [(10, bc.X0), (50, bc.X0), (10, HANGING)])
+def test_mpc_returns_swingups_ilqr_controls(horizon, x0):
     """Same algorithm, same states, same initial plan: the same controls, iterations and
-    costs as swingup's iLQR in its closed loop, step after step."""
+    costs as swingup's iLQR in its closed loop, step after step (from hanging the cold
+    solve takes 25 iterations, with a backtracked step and a rejected one that raises the
+    regularisation carried to the next step)."""
+    from swingup.sim import simulate_timed
+
     controller = DDPController(bc.shared_problem(horizon), DDPSettings(50, False))
-    ours = bc._closed_loop_and_replay(controller, horizon, steps=25)
-    theirs = hw.handwritten_mpc(ours["states"], horizon, *hw.swingup_initial_plan(horizon))
+    key = jax.random.key(0)
+    run = simulate_timed(controller, bc._plant(horizon), jnp.asarray(x0), 25, key)
+    plan = controller.init(jnp.asarray(x0), key)
+    states = np.asarray(run.states[:-1])
+    theirs = hw.handwritten_mpc(states, horizon, np.asarray(plan.us)[:, 0], np.asarray(plan.xs))
     assert theirs["compile_s"] > 0 and np.all(theirs["times"] > 0)
-    np.testing.assert_allclose(theirs["controls"], ours["controls"], rtol=0, atol=1e-8)
-    np.testing.assert_array_equal(theirs["iterations"], ours["iterations"])
-    np.testing.assert_allclose(theirs["cost"], ours["cost"], rtol=1e-10)
+    np.testing.assert_allclose(theirs["controls"], np.asarray(run.controls), rtol=0, atol=1e-8)
+    np.testing.assert_array_equal(theirs["iterations"], np.asarray(run.info.iterations))
+    np.testing.assert_allclose(theirs["cost"], np.asarray(run.info.cost), rtol=1e-10)
+    if x0 == HANGING:
+        assert np.max(np.asarray(run.info.iterations)) >= 20
 
 
 def test_mppi_update_matches_swingups_for_the_same_noise():
@@ -86,15 +98,15 @@ def test_mppi_update_matches_swingups_for_the_same_noise():
         settings,
     )
     assert float(ours.weights[3]) == 0.0 and float(ours.effective_samples) > 5.0
-    c = np.array([float(v) for v in problem.dynamics.system._coefficients()])
     plan, weights = us.copy(), np.zeros(K)
     u = hw.kernels().mppi_step(
         x0,
         plan,
         eps,
         weights,
+        np.zeros((K, 2, 6)),
         False,
-        c,
+        hw.model_coefficients(),
         bc.dt_for(H),
         np.asarray(bc.PAPER_Q),
         bc.PAPER_R,

@@ -24,10 +24,18 @@ start, the backtracking line search and the stopping rule), inside the same MPC 
 from the same states with the same initial plan, it returns swingup's controls to
 rounding level.  Its Python wrapper reuses preallocated arrays, so a warm step is one
 call into compiled code.
+
+``mppi_step`` is swingup's MPPI at the ``paper`` settings (``mppi.update``, one
+iteration, no force limit) on pytorch_mppi's problem (the paper's tracking cost with
+wrapped angles, ``sum_i Q_i e_i^2 + R u^2``, terminal ``s sum_i Q_i e_i^2``), in float64:
+the samples rolled out one after another, each drawing its noise from Numba's
+``np.random``; ``mppi_step_parallel`` spreads the samples over Numba's threads.  Given
+the same noise it makes swingup's update.
 """
 
 from __future__ import annotations
 
+import functools
 import time
 from types import SimpleNamespace
 
@@ -133,15 +141,16 @@ def _kernels():
         return total
 
     @njit
-    def forward(x0, xs, us, k, K, alpha, c, dt, P, R, s, xs_new, us_new, jac0, fx0, fu0):
-        """Rollout of u = u_bar + alpha k + K (x - x_bar) into xs_new, us_new; its cost
+    def forward(x0, xs, us, k, K, alpha, feedback, c, dt, P, R, s, xs_new, us_new, jac0, fx0, fu0):
+        """Rollout of u = u_bar + alpha k + K (x - x_bar) (without ``feedback``: of u_bar,
+        the old states unread, as ``problem.rollout``) into xs_new, us_new; its cost
         (``jac0``, ``fx0``, ``fu0``: step's Jacobian outputs, ``jac0`` empty: none)."""
         H = us.shape[0]
         xs_new[0, :] = x0
         cost = 0.0
         for t in range(H):
             u = us[t] + alpha * k[t]
-            for j in range(6):
+            for j in range(6 if feedback else 0):
                 u += K[t, j] * (xs_new[t, j] - xs[t, j])
             us_new[t] = u
             cost += quad(P, xs_new[t]) + R * u * u
@@ -231,11 +240,9 @@ def _kernels():
         H = plan_us.shape[0]
         # warm start: the open-loop replay of the plan or its feedback policy, the cheaper
         kb[:] = 0.0
-        Kb[:, :] = 0.0
-        cost = forward(x0, plan_xs, plan_us, kb, Kb, 0.0, c, dt, P, R, s, xs_a, us_a, *no_jac)
-        cost_cl = forward(
-            x0, plan_xs, plan_us, kb, plan_K, 0.0, c, dt, P, R, s, xs_b, us_b, *no_jac
-        )
+        args = (c, dt, P, R, s)
+        cost = forward(x0, plan_xs, plan_us, kb, plan_K, 0.0, False, *args, xs_a, us_a, *no_jac)
+        cost_cl = forward(x0, plan_xs, plan_us, kb, plan_K, 0.0, True, *args, xs_b, us_b, *no_jac)
         if np.isfinite(cost_cl) and not cost_cl > cost:
             xs_a[:, :], us_a[:] = xs_b, us_b
             cost = cost_cl
@@ -265,7 +272,7 @@ def _kernels():
                 alpha = 1.0
                 for _ in range(LINE_SEARCH_STEPS):
                     new_cost = forward(
-                        x0, xs_a, us_a, k, K, alpha, c, dt, P, R, s, xs_b, us_b, *no_jac
+                        x0, xs_a, us_a, k, K, alpha, True, *args, xs_b, us_b, *no_jac
                     )
                     expected = -(alpha * dV1 + alpha * alpha * dV2)
                     actual = cost - new_cost
@@ -307,16 +314,20 @@ def _kernels():
             total += Q[i] * e * e
         return total
 
-    def mppi_step(x0, us, eps, costs, draw, c, dt, Q, R, s, lam, sigma):
-        """One MPC step of MPPI (``mppi.solve`` inside ``MPPIController.step`` at the
-        ``paper`` settings: one iteration, no force limit): the K rollouts, one sample
-        after another, each drawing its noise (``draw``; else ``eps`` (K, H) is given),
-        the weights, the update of ``us`` (H,) in place; returns the first control and
-        leaves ``us`` shifted for the next step.  ``costs`` (K,) is scratch."""
+    def mppi_step(x0, us, eps, costs, states, draw, c, dt, Q, R, s, lam, sigma):
+        """One MPC step of MPPI at the ``paper`` settings (``mppi.update`` with one
+        iteration, no force limit; then the MPC shift): the K rollouts, one sample after
+        another, each drawing its noise (``draw``; else ``eps`` (K, H) is given), the
+        weights, the update of ``us`` (H,) in place; returns the first control and leaves
+        ``us`` shifted for the next step.  ``costs`` (K,) and ``states`` (K, 2, 6) are
+        scratch.  Left out against swingup's step: the rollout of the updated plan for its
+        cost (one rollout in K + 1) and the fallback to the previous plan when that cost
+        is not finite; an update that is not finite keeps the plan, as in ``mppi.solve``."""
         K, H = eps.shape
+        no_jacobian, fx, fu = np.empty((0, 0)), np.empty((0, 0)), np.empty(0)
         for k in numba.prange(K):
-            x, x_next = x0.copy(), np.empty(6)
-            no_jacobian, fx, fu = np.empty((0, 0)), np.empty((0, 0)), np.empty(0)
+            x, x_next = states[k, 0], states[k, 1]
+            x[:] = x0
             total = control = 0.0
             for t in range(H):
                 if draw:
@@ -336,13 +347,11 @@ def _kernels():
             for k in range(K):  # the weights, in place of the costs
                 costs[k] = np.exp(-(costs[k] - best) / lam) if np.isfinite(costs[k]) else 0.0
                 norm += costs[k]
-            new = np.empty(H)
-            for t in range(H):
-                acc = 0.0
-                for k in range(K):
-                    if costs[k] > 0.0:
-                        acc += costs[k] * eps[k, t]
-                new[t] = us[t] + acc / norm
+            new = us.copy()
+            for k in range(K):
+                if costs[k] > 0.0:
+                    for t in range(H):
+                        new[t] += costs[k] / norm * eps[k, t]
             if np.all(np.isfinite(new)):
                 us[:] = new
         u = us[0]
@@ -350,25 +359,23 @@ def _kernels():
         return u
 
     return SimpleNamespace(
-        accelerations=accelerations,
         step=step,
-        forward=forward,
-        backward=backward,
         mpc_step=mpc_step,
         mppi_step=njit(mppi_step),
         mppi_step_parallel=numba.njit(parallel=True, error_model="numpy")(mppi_step),
     )
 
 
-_compiled: dict = {}
-
-
+@functools.cache
 def kernels() -> SimpleNamespace:
-    """The Numba kernels (``accelerations``, ``step``, ``forward``, ``backward``,
-    ``mpc_step``), built once per process and compiled on their first call."""
-    if not _compiled:
-        _compiled["k"] = _kernels()
-    return _compiled["k"]
+    """The Numba kernels (``step``, ``mpc_step``, ``mppi_step`` and its ``prange``
+    version ``mppi_step_parallel``), built once per process, compiled on first call."""
+    return _kernels()
+
+
+def model_coefficients() -> np.ndarray:
+    """d1..d6, f1, f2 of the default model (``CartDoublePendulum``), the kernels' ``c``."""
+    return np.array([float(v) for v in CartDoublePendulum()._coefficients()])
 
 
 class HandwrittenILQR:
@@ -380,7 +387,7 @@ class HandwrittenILQR:
     def __init__(self, horizon: int, us0: np.ndarray, xs0: np.ndarray):
         H = horizon
         self._mpc_step = kernels().mpc_step
-        c = np.array([float(v) for v in CartDoublePendulum()._coefficients()])
+        c = model_coefficients()
         self._problem = (c, dt_for(H), state_weight_matrix(), PAPER_R, TERMINAL_SCALE)
         self.us = np.array(us0, dtype=float).reshape(H)
         self.xs = np.array(xs0, dtype=float).reshape(H + 1, 6)
@@ -413,10 +420,10 @@ def swingup_initial_plan(horizon: int) -> tuple[np.ndarray, np.ndarray]:
 
 def handwritten_mpc(states: np.ndarray, horizon: int, us0: np.ndarray, xs0: np.ndarray) -> dict:
     """The Numba iLQR solving from each of ``states`` (N, 6) in turn (swingup's closed-loop
-    states), from the initial plan ``us0``, ``xs0``: per-solve times, iterations, costs, controls;
-    ``compile_s`` is the first call's compile (a fresh loop's first solve is not timed)."""
+    states), from the initial plan ``us0``, ``xs0``: per-solve times (the first, cold
+    solve included, as for the other tools), iterations, costs, controls; ``compile_s``
+    is the first call of a throw-away loop (Numba's compile and one solve)."""
     t0 = time.perf_counter()
-    kernels()
     warm_up = HandwrittenILQR(horizon, us0, xs0)
     warm_up(np.asarray(states[0], dtype=float))
     compile_s = time.perf_counter() - t0
@@ -449,18 +456,27 @@ def handwritten_mppi_mpc(
 
     k = kernels()
     step = k.mppi_step_parallel if parallel else k.mppi_step
-    c = np.array([float(v) for v in CartDoublePendulum()._coefficients()])
-    problem = (c, dt_for(horizon), np.array(PAPER_Q), PAPER_R, TERMINAL_SCALE)
+    problem = (model_coefficients(), dt_for(horizon), np.array(PAPER_Q), PAPER_R, TERMINAL_SCALE)
     settings = (MPPI_TEMPERATURE, MPPI_SIGMA)
     eps, costs = np.zeros((samples, horizon)), np.zeros(samples)
+    scratch = np.zeros((samples, 2, 6))  # each sample's state and next state
     t0 = time.perf_counter()
-    step(np.asarray(states[0], float), np.zeros(horizon), eps, costs, True, *problem, *settings)
+    step(
+        np.asarray(states[0], float),
+        np.zeros(horizon),
+        eps,
+        costs,
+        scratch,
+        True,
+        *problem,
+        *settings,
+    )
     compile_s = time.perf_counter() - t0
     us = np.zeros(horizon)
     times, controls = [], []
     for x in np.asarray(states, dtype=float):
         t0 = time.perf_counter()
-        controls.append(step(x, us, eps, costs, True, *problem, *settings))
+        controls.append(step(x, us, eps, costs, scratch, True, *problem, *settings))
         times.append(time.perf_counter() - t0)
     return {
         "times": np.array(times),
