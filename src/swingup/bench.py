@@ -20,8 +20,9 @@ What is measured, per case (a controller at given settings):
 ``swingup run`` twice in fresh processes with an empty persistent compilation cache and
 reports both wall times.  ``load`` records the machine's load average and the cost of a
 no-op jitted call, so runs on a busy machine can be judged; compare figures within one
-run.  ``compare`` (``--compare``, needs ``pip install '.[bench]'``) times crocoddyl and
-pytorch_mppi on the same problems in the same process (``swingup.bench_compare``).
+run.  ``compare`` (``--compare``, needs ``pip install '.[bench]'``) times crocoddyl,
+pytorch_mppi and hand-written Numba loops on the same problems in the same process
+(``swingup.bench_compare``, ``swingup.bench_handwritten``).
 """
 
 from __future__ import annotations

@@ -12,8 +12,9 @@ Error ``e = x - x_target`` with the angle entries wrapped to [-pi, pi).  Terms:
 
 Running cost ``stage(x, u) = state + control + angle_cos + cart_wall``; terminal cost
 ``terminal(x) = terminal_scale * (state + angle_cos + cart_wall)``.  Every weight is traced
-data, so a weight sweep never recompiles.  ``terms(x, u)`` returns each named term, for
-logging and plots.
+data, so a weight sweep never recompiles -- except that ``angle_cos=None`` (no angle
+feature, what ``build_cost`` makes of all-zero weights) and an array are two structures.
+``terms(x, u)`` returns each named term, for logging and plots.
 """
 
 from __future__ import annotations
