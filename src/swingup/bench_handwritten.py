@@ -54,6 +54,7 @@ from swingup.bench_compare import (
 )
 from swingup.solvers.ddp import DDPSettings
 from swingup.systems import CartDoublePendulum
+from swingup.systems.cart_double_pendulum import _solve_sym3
 
 _S = DDPSettings(second_order=False)
 #: iLQR settings of the loop, as scalars: the defaults of ``DDPSettings``.
@@ -76,6 +77,7 @@ def _kernels():
     import numba
 
     njit = numba.njit(cache=False, fastmath=False, error_model="numpy")
+    solve_sym3 = njit(_solve_sym3)  # the model's own cofactor solve, compiled by Numba
 
     @njit
     def accelerations(x, f, c, jac):
@@ -89,14 +91,8 @@ def _kernels():
         r1 = f1 * s1 - d5 * s12 * w2
         r2 = f2 * s2 + d5 * s12 * w1
         b, e, g = d2 * c1, d3 * c2, d5 * c12  # D = [[d1, b, e], [b, d4, g], [e, g, d6]]
-        A00, A01, A02 = d4 * d6 - g * g, e * g - b * d6, b * g - e * d4
-        A11, A12, A22 = d1 * d6 - e * e, b * e - d1 * g, d1 * d4 - b * b
-        inv_det = 1.0 / (d1 * A00 + b * A01 + e * A02)
-        a0 = (A00 * r0 + A01 * r1 + A02 * r2) * inv_det
-        a1 = (A01 * r0 + A11 * r1 + A12 * r2) * inv_det
-        a2 = (A02 * r0 + A12 * r1 + A22 * r2) * inv_det
+        a0, a1, a2 = solve_sym3(d1, b, e, d4, g, d6, r0, r1, r2)
         if jac.size:
-            jac[:] = 0.0
             # (variable index, dr0, dr1, dr2, db, de, dg): th1, th1_dot, th2, th2_dot, u
             rows = (
                 (2, d2 * c1 * w1, f1 * c1 - d5 * c12 * w2, d5 * c12 * w1, -d2 * s1, 0.0, -d5 * s12),
@@ -105,13 +101,12 @@ def _kernels():
                 (5, 2 * d3 * s2 * x[5], -2 * d5 * s12 * x[5], 0.0, 0.0, 0.0, 0.0),
                 (6, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0),
             )
+            jac[:] = 0.0
             for j, dr0, dr1, dr2, db, de, dg in rows:
                 y0 = dr0 - (db * a1 + de * a2)
                 y1 = dr1 - (db * a0 + dg * a2)
                 y2 = dr2 - (de * a0 + dg * a1)
-                jac[0, j] = (A00 * y0 + A01 * y1 + A02 * y2) * inv_det
-                jac[1, j] = (A01 * y0 + A11 * y1 + A12 * y2) * inv_det
-                jac[2, j] = (A02 * y0 + A12 * y1 + A22 * y2) * inv_det
+                jac[0, j], jac[1, j], jac[2, j] = solve_sym3(d1, b, e, d4, g, d6, y0, y1, y2)
         return a0, a1, a2
 
     @njit
