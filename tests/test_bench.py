@@ -85,6 +85,12 @@ def test_gpu_script_runs_small():
     assert b["solves_per_s"] > 0
 
 
+def test_bench_batched_reports_vmap_and_one_after_another():
+    b = bench.bench_batched("mppi-paper-K100-H10-f32", episodes=2, steps=3)
+    assert b["episodes_per_s"] > 0 and b["sequential_episodes_per_s"] > 0
+    assert b["controller_steps_per_s"] == pytest.approx(3 * b["episodes_per_s"])
+
+
 needs_pinocchio = pytest.mark.skipif(
     importlib.util.find_spec("pinocchio") is None, reason="needs the [bench] extra (pin)"
 )

@@ -43,7 +43,7 @@ import numpy as np
 
 from swingup.config import apply_overrides
 from swingup.experiments import build_controller, build_plant, get_preset
-from swingup.sim import simulate, simulate_timed
+from swingup.sim import simulate, simulate_many, simulate_timed
 from swingup.solvers import ddp, mppi
 
 CASES = {
@@ -184,28 +184,43 @@ def bench_case(name: str, steps: int = 200, calls: int = 200) -> dict:
     return out
 
 
+def _episodes_per_s(run, x0s, keys) -> tuple[float, float]:
+    """(compile + first call [s], episodes per second of the second call) of ``run``."""
+    t0 = time.perf_counter()
+    jax.block_until_ready(run(x0s, keys))
+    first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    jax.block_until_ready(run(x0s, keys))
+    return first, len(x0s) / (time.perf_counter() - t0)
+
+
 def bench_batched(name: str, episodes: int, steps: int) -> dict:
-    """Closed-loop episodes per second with ``episodes`` initial states under ``vmap``."""
+    """Closed-loop episodes per second with ``episodes`` initial states under ``vmap``,
+    and (``sequential_*``) the same episodes one after another inside one compiled call
+    (``simulate_many``): under ``vmap`` a solver's iteration loop runs until the slowest
+    episode of the batch has stopped, which can cost more than the batching saves."""
     config, controller, plant = case_controller(name, steps)
     rng = np.random.default_rng(0)
     x0s = np.tile(np.asarray(config.x0), (episodes, 1))
     x0s[:, 2] += rng.uniform(-0.3, 0.3, episodes)
     x0s[:, 4] += rng.uniform(-0.3, 0.3, episodes)
-    keys = jax.random.split(jax.random.key(0), episodes)
-    run = jax.jit(jax.vmap(lambda x0, key: simulate(controller, plant, x0, steps, key).states[-1]))
-    t0 = time.perf_counter()
-    jax.block_until_ready(run(jnp.asarray(x0s), keys))
-    first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    jax.block_until_ready(run(jnp.asarray(x0s), keys))
-    wall = time.perf_counter() - t0
+    x0s, keys = jnp.asarray(x0s), jax.random.split(jax.random.key(0), episodes)
+
+    def episode(x0, key):
+        return simulate(controller, plant, x0, steps, key).states[-1]
+
+    first, rate = _episodes_per_s(jax.jit(jax.vmap(episode)), x0s, keys)
+    one_by_one = jax.jit(lambda x0s, keys: simulate_many(controller, plant, x0s, steps, keys))
+    seq_first, seq_rate = _episodes_per_s(one_by_one, x0s, keys)
     return {
         "episodes": episodes,
         "steps": steps,
         "compile_and_first_run_s": first,
-        "wall_s": wall,
-        "episodes_per_s": episodes / wall,
-        "controller_steps_per_s": episodes * steps / wall,
+        "wall_s": episodes / rate,
+        "episodes_per_s": rate,
+        "controller_steps_per_s": rate * steps,
+        "sequential_compile_and_first_run_s": seq_first,
+        "sequential_episodes_per_s": seq_rate,
     }
 
 

@@ -1077,10 +1077,15 @@ def bench(
             )
         _print_table("warm MPC step, median over the episode", rows)
         batched = [
-            (name, f"{b['episodes_per_s']:.1f} episodes/s ({b['episodes']} x {b['steps']} steps)")
+            (
+                name,
+                f"{b['episodes_per_s']:.1f} episodes/s under vmap, "
+                f"{b['sequential_episodes_per_s']:.1f} one after another "
+                f"({b['episodes']} x {b['steps']} steps)",
+            )
             for name, b in report["batched"].items()
         ]
-        _print_table("closed-loop episodes under vmap", batched)
+        _print_table("closed-loop episodes, all in one compiled call", batched)
         if "compare" in report:
             _print_comparison(report["compare"])
         if json_out is not None:

@@ -6,6 +6,8 @@ Two paths over the same controller step:
   state) -- jit-able and ``vmap``-able over initial states, seeds, even parameters.  Use
   it for trajectories and statistics (under ``vmap`` a solver's while-loop runs until
   every lane has stopped, so its wall time says nothing about one episode).
+  ``simulate_many`` runs it from many initial states in one compiled call, one after
+  another by default (on the CPU several times faster than ``vmap``).
 - ``simulate_timed``: a Python loop over the *compiled* controller step, timing each call
   after ``block_until_ready``; compilation is done and timed before the loop.  Use it for
   per-step compute times, and for plants that are not JAX code.
@@ -80,6 +82,31 @@ def simulate(controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Ar
     t = jnp.arange(steps + 1) * plant.dt
     nan = jnp.full(steps, jnp.nan)
     return ClosedLoop(t, states, us, info, nan, float("nan"))
+
+
+def simulate_many(
+    controller: Any,
+    plant: Any,
+    x0s: jax.Array,
+    steps: int,
+    keys: jax.Array,
+    batch_size: int = 1,
+) -> ClosedLoop:
+    """``simulate`` from each of ``x0s`` (N, n) with its key of ``keys`` (N,), as one
+    ``lax.map`` (jit it): ``batch_size`` episodes side by side under ``vmap``, the batches
+    one after another.  Every field of the result gains a leading axis N.
+
+    On the CPU the default 1 is the fast choice: under ``vmap`` a solver's iteration loop
+    runs until the slowest episode of the batch has stopped, and 64 episodes of 100 steps
+    ran 5-6x faster one after another than all under ``vmap`` (iLQR 292 against 48
+    episodes/s, MPPI K = 100 404 against 83; ``swingup bench``, benchmarks/RESULTS.md).
+    A large ``batch_size`` is for wide hardware (a GPU) and fixed-work controllers."""
+
+    def episode(args):
+        return simulate(controller, plant, args[0], steps, args[1])
+
+    closed = jax.lax.map(episode, (jnp.asarray(x0s), keys), batch_size=batch_size)
+    return closed._replace(compile_time=float("nan"))
 
 
 def _observe(plant, x, pstate):
