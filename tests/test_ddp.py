@@ -400,19 +400,26 @@ def test_every_status_has_a_message():
 @pytest.mark.parametrize("integrator", ["semi_implicit_euler", "rk4"])
 def test_both_tensor_methods_give_the_same_second_order_pass(integrator):
     """The in-sweep Hessian of z -> V'_x . F(z) equals the batched F_zz contracted with
-    V'_x: the same gains, expected decrease and positive-definiteness verdict."""
+    V'_x: the same gains, expected decrease and positive-definiteness verdict, whether the
+    sweep takes the Jacobians from ``linearize`` or from its own pass (what ``solve``
+    does) -- for Gauss-Newton too."""
     problem = cart_problem(integrator)
     x0 = jnp.array([0.1, 0.2, 2.5, -0.3, 2.8, 0.4])
     us = 3.0 * jnp.sin(jnp.arange(10.0))[:, None]
     xs = rollout(problem, x0, us)
     reg = ddp.Regularization.init(1e-3, 1e-3)
-    passes = [
-        ddp.backward_pass(problem, xs, us, ddp.linearize(problem, xs, us, tensor), reg, True)
-        for tensor in (True, False)
-    ]
-    gauss_newton = ddp.backward_pass(problem, xs, us, ddp.linearize(problem, xs, us), reg, False)
-    batched, in_sweep = passes
+
+    def sweep(second_order, tensor=False, jacobians=True):
+        d = ddp.linearize(problem, xs, us, tensor, jacobians)
+        return ddp.backward_pass(problem, xs, us, d, reg, second_order)
+
+    batched, in_sweep, own_jacobians = sweep(True, True), sweep(True), sweep(True, False, False)
+    gauss_newton = sweep(False)
     for a in ("k", "K", "dV1", "dV2"):
-        np.testing.assert_allclose(getattr(in_sweep, a), getattr(batched, a), rtol=1e-9, atol=1e-9)
-    assert bool(in_sweep.ok) == bool(batched.ok)
+        for other in (in_sweep, own_jacobians):
+            np.testing.assert_allclose(getattr(other, a), getattr(batched, a), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(
+            getattr(sweep(False, False, False), a), getattr(gauss_newton, a), rtol=1e-9, atol=1e-9
+        )
+    assert bool(in_sweep.ok) == bool(batched.ok) == bool(own_jacobians.ok)
     assert not np.allclose(in_sweep.k, gauss_newton.k)  # the tensor term is really there

@@ -112,8 +112,9 @@ class DDPController:
         )
 
     def step(self, x: jax.Array, state: PlanState):
-        key, sub = jax.random.split(state.key)
+        key = state.key  # a shifted warm start draws nothing: no split to compute
         if self.warm_start == "random":
+            key, sub = jax.random.split(key)
             guess = (_random_plan(sub, self.problem, self.init_scale), None, None)
         else:
             guess = (state.us, state.xs, state.K)

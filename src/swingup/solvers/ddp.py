@@ -14,9 +14,11 @@ drops them (Gauss-Newton, i.e. iLQR, what the paper authors' code ran).  Two way
 them (``DDPSettings.tensor``):
 
 - ``"in_sweep"`` (default): at each knot, inside the sequential sweep, the Hessian of the
-  scalar z -> V'_x . F(z) by forward-over-reverse autodiff: one reverse pass and n+m
-  tangents of a scalar function.  With the solve compiled as one kernel this is the
-  cheaper one (DDP `paper` warm step 0.22 -> 0.09 ms, H = 50 0.72 -> 0.23 ms).
+  scalar z -> V'_x . F(z) by forward-over-reverse autodiff: n+m tangents of
+  (F(z), F_z^T V'_x), one reverse pass.  The tangents of F(z) are the columns of F_z, so
+  the same pass gives the knot's Jacobians and the sweep needs no separate ones.  With
+  the solve compiled as one kernel this is the cheaper one (DDP `paper` warm step 0.22 ->
+  0.09 ms, H = 50 0.72 -> 0.23 ms; the shared pass another 10-30 %).
 - ``"batched"``: the whole tensor F_zz (H, n, n+m, n+m) for all knots at once by
   forward-over-forward autodiff outside the sweep ((n+m)^2 second-order directions of
   all n outputs), contracted with V'_x inside it.  More arithmetic, but a smaller
@@ -144,8 +146,8 @@ class Solution(NamedTuple):
 
 
 class _Derivatives(NamedTuple):
-    f_x: jax.Array  # (H, n, n)
-    f_u: jax.Array  # (H, n, m)
+    f_x: jax.Array | None  # (H, n, n); None: computed in the sweep ("in_sweep" DDP)
+    f_u: jax.Array | None  # (H, n, m)
     l_x: jax.Array  # (H, n)
     l_u: jax.Array  # (H, m)
     l_xx: jax.Array  # (H, n, n)
@@ -160,9 +162,11 @@ def _split(z: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
     return z[:n], z[n:]
 
 
-def linearize(problem: Problem, xs: jax.Array, us: jax.Array, tensor: bool = False) -> _Derivatives:
-    """Derivatives of F (first order; with ``tensor`` also the tensor F_zz) and
-    second-order expansions of the cost along (xs, us), all knots at once (``vmap``)."""
+def linearize(
+    problem: Problem, xs: jax.Array, us: jax.Array, tensor: bool = False, jacobians: bool = True
+) -> _Derivatives:
+    """Second-order expansions of the cost along (xs, us) and derivatives of F (first
+    order if ``jacobians``, the tensor F_zz if ``tensor``), all knots at once (``vmap``)."""
     n = problem.state_dim
 
     def step_z(z):
@@ -172,12 +176,12 @@ def linearize(problem: Problem, xs: jax.Array, us: jax.Array, tensor: bool = Fal
         return problem.cost.stage(*_split(z, n))
 
     zs = jnp.concatenate([xs[:-1], us], axis=1)
-    f_z = jax.vmap(jax.jacfwd(step_z))(zs)
+    f_z = jax.vmap(jax.jacfwd(step_z))(zs) if jacobians else None
     l_z = jax.vmap(jax.grad(stage_z))(zs)
     l_zz = jax.vmap(jax.hessian(stage_z))(zs)
     return _Derivatives(
-        f_x=f_z[:, :, :n],
-        f_u=f_z[:, :, n:],
+        f_x=None if f_z is None else f_z[:, :, :n],
+        f_u=None if f_z is None else f_z[:, :, n:],
         l_x=l_z[:, :n],
         l_u=l_z[:, n:],
         l_xx=l_zz[:, :n, :n],
@@ -210,14 +214,24 @@ def backward_pass(
 
     ``second_order`` (static) includes the tensor terms, scaled by ``tensor_weight``
     (traced: 1 for full DDP, 0 for a Gauss-Newton pass without recompiling); from
-    ``d.f_zz`` when it was computed, else as the Hessian of z -> V'_x . F(z) at the knot.
+    ``d.f_zz`` when it was computed, else as the Hessian of z -> V'_x . F(z) at the knot,
+    which also gives the knot's Jacobians when ``d`` has none.
     """
     n, m = problem.state_dim, problem.control_dim
     eye_m = jnp.eye(m)
+    in_sweep = d.f_x is None or (second_order and d.f_zz is None)
+
+    def value_and_gradient(z, V_x):
+        f, pullback = jax.vjp(lambda z: problem.dynamics.step(*_split(z, n)), z)
+        return f, pullback(V_x)[0]
 
     def knot(carry, inputs):
         V_x, V_xx, dV1, dV2, ok = carry
         x, u, f_x, f_u, l_x, l_u, l_xx, l_uu, l_ux, f_zz = inputs
+        if in_sweep:  # columns of F_z and of the Hessian of V'_x . F: one pass
+            f_z, T = jax.jacfwd(value_and_gradient)(jnp.concatenate([x, u]), V_x)
+            if f_x is None:
+                f_x, f_u = f_z[:, :n], f_z[:, n:]
         Vxx_fx, Vxx_fu = mm(V_xx, f_x), mm(V_xx, f_u)
         Q_x = l_x + mm(V_x, f_x)
         Q_u = l_u + mm(V_x, f_u)
@@ -227,10 +241,7 @@ def backward_pass(
         Q_uu_reg = Q_uu + reg.mu1 * mm(f_u.T, f_u) + reg.mu2 * eye_m
         Q_ux_reg = Q_ux + reg.mu1 * mm(f_u.T, f_x)
         if second_order:
-            if d.f_zz is None:
-                z = jnp.concatenate([x, u])
-                T = jax.hessian(lambda z: mm(V_x, problem.dynamics.step(*_split(z, n))))(z)
-            else:
+            if not in_sweep:
                 T = jnp.sum(V_x[:, None, None] * f_zz, axis=0)  # fused, no dot
             T = tensor_weight * T
             Q_xx = Q_xx + T[:n, :n]
@@ -319,7 +330,10 @@ def solve(
     alphas = s.line_search_factor ** jnp.arange(s.line_search_steps)
 
     def iterate(c: _Loop) -> _Loop:
-        d = linearize(problem, c.xs, c.us, s.second_order and s.tensor == "batched")
+        batched, in_sweep = s.tensor == "batched", s.tensor == "in_sweep"
+        d = linearize(
+            problem, c.xs, c.us, s.second_order and batched, not (s.second_order and in_sweep)
+        )
 
         # Backward pass, raising the regularisation until Q_uu is positive definite.  In
         # full DDP a failed pass is first retried at the same mu without the tensor terms
