@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import subprocess
 import sys
 from pathlib import Path
 
@@ -83,6 +84,16 @@ def test_gpu_script_runs_small():
     b = gpu_bench.batched_ddp(episodes=2, horizon=5, calls=1, second_order=False)
     assert m["warm_step_ms"] > 0 and m["sample_steps_per_s"] > 0
     assert b["solves_per_s"] > 0
+
+
+@pytest.mark.slow
+def test_ab_trees_null_test_runs():
+    """The two-tree A/B script on the same tree twice: both workers answer every block."""
+    script = ROOT / "benchmarks" / "ab_trees.py"
+    command = [sys.executable, str(script), str(ROOT / "src"), str(ROOT / "src")]
+    options = ["--cases", "mppi-paper-K100-H10-f32", "--rounds", "2", "--calls", "20", "--core", ""]
+    out = subprocess.run([*command, *options], capture_output=True, text=True, check=True)
+    assert "mppi-paper-K100-H10-f32: A " in out.stdout and "B / A" in out.stdout
 
 
 def test_bench_batched_reports_vmap_and_one_after_another():

@@ -1,0 +1,105 @@
+"""A/B of the warm MPC step between two source trees, in interleaved worker processes.
+
+This machine's speed swings by 2x within minutes, so two trees timed one after another
+(or in alternating processes) differ by more than most changes.  Here each tree gets one
+long-lived worker process; both are pinned to the same core, and the driver has them run
+blocks of calls in turn (ABBA order), so a slow phase slows both alike.  The figure to
+read is the median over rounds of the per-round ratio B / A.  Each worker runs a case's
+closed loop (`simulate_timed`, 200 steps), then times its compiled step replaying
+steps 100-199 of that loop.  Run the same tree on both sides first: the ratio should be
+1.00 (it was 0.95-1.00 in session 9).
+
+    git worktree add /tmp/base HEAD~1
+    python benchmarks/ab_trees.py /tmp/base/src src --cases ddp-paper-H10,ilqr-H50
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def worker(cases: list[str]) -> None:
+    """Build each case's compiled step, then answer stdin lines 'CASE N' with the mean
+    microseconds per call of N calls."""
+    import jax
+    import jax.numpy as jnp
+
+    from swingup.bench import case_controller
+    from swingup.control.realtime import CompiledStep
+    from swingup.sim import simulate_timed
+
+    steps = {}
+    for name in cases:
+        config, controller, plant = case_controller(name, 200)
+        run = simulate_timed(controller, plant, jnp.asarray(config.x0), 200, jax.random.key(0))
+        states = np.asarray(run.states)
+        step = CompiledStep(controller, states[0], jax.random.key(0))
+        for x in states[:100]:
+            step(x)
+        steps[name] = (step, states[100:200].copy())
+    print("ready", flush=True)
+    for line in sys.stdin:
+        name, calls = line.split()
+        step, states = steps[name]
+        t0 = time.perf_counter()
+        for i in range(int(calls)):
+            step(states[i % len(states)])
+        print(1e6 * (time.perf_counter() - t0) / int(calls), flush=True)
+
+
+def start(src: str, cases: list[str], core: str | None) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=os.path.abspath(src), SWINGUP_CACHE_DIR="")
+    pin = ["taskset", "-c", core] if core else []
+    command = [*pin, sys.executable, __file__, "--worker", *cases]
+    return subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+
+
+def ask(process: subprocess.Popen, line: str) -> str:
+    process.stdin.write(line + "\n")
+    process.stdin.flush()
+    return process.stdout.readline().strip()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("a", help="src folder of tree A (the baseline)")
+    parser.add_argument("b", help="src folder of tree B")
+    parser.add_argument("--cases", default="ilqr-paper-H10,ddp-paper-H10", help="bench cases")
+    parser.add_argument("--rounds", type=int, default=10)
+    parser.add_argument("--calls", type=int, default=500, help="calls per block")
+    parser.add_argument("--core", default="1", help="CPU to pin both workers to ('' = none)")
+    args = parser.parse_args()
+    cases = args.cases.split(",")
+    workers = {"A": start(args.a, cases, args.core), "B": start(args.b, cases, args.core)}
+    for label, process in workers.items():
+        if process.stdout.readline().strip() != "ready":
+            sys.exit(f"worker {label} failed to start (see its error above)")
+    times = {(label, case): [] for label in workers for case in cases}
+    for r in range(args.rounds):
+        for case in cases:
+            for label in ("A", "B") if r % 2 == 0 else ("B", "A"):
+                times[label, case].append(float(ask(workers[label], f"{case} {args.calls}")))
+    for case in cases:
+        a, b = np.array(times["A", case]), np.array(times["B", case])
+        ratio = b / a
+        print(
+            f"{case}: A {np.median(a):.1f} us, B {np.median(b):.1f} us per call; B / A "
+            f"{np.median(ratio):.3f} (rounds p25 {np.percentile(ratio, 25):.3f}, "
+            f"p75 {np.percentile(ratio, 75):.3f})"
+        )
+    for process in workers.values():
+        process.stdin.close()
+        process.wait()
+
+
+if __name__ == "__main__":
+    if sys.argv[1:2] == ["--worker"]:
+        worker(sys.argv[2:])
+    else:
+        main()
