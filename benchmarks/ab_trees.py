@@ -57,7 +57,9 @@ def start(src: str, cases: list[str], core: str | None) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=os.path.abspath(src), SWINGUP_CACHE_DIR="")
     pin = ["taskset", "-c", core] if core else []
     command = [*pin, sys.executable, __file__, "--worker", *cases]
-    return subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
+    return subprocess.Popen(
+        command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env
+    )
 
 
 def ask(process: subprocess.Popen, line: str) -> str:
