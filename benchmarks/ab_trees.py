@@ -24,16 +24,22 @@ import time
 import numpy as np
 
 
-def worker(cases: list[str]) -> None:
-    """Build each case's compiled step, then answer stdin lines 'CASE N' with the mean
-    microseconds per call of N calls."""
+def worker(core: str, cases: list[str]) -> None:
+    """Pin to ``core`` (if given and the OS allows), build each case's compiled step, then
+    answer stdin lines 'CASE N' with the mean microseconds per call of N calls."""
+    if core and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {int(core)})
     import jax
     import jax.numpy as jnp
 
+    import swingup
     from swingup.bench import case_controller
     from swingup.control.realtime import CompiledStep
     from swingup.sim import simulate_timed
 
+    src = os.environ["PYTHONPATH"]
+    if not os.path.abspath(swingup.__file__).startswith(src + os.sep):
+        sys.exit(f"worker imported swingup from {swingup.__file__}, not from {src}")
     steps = {}
     for name in cases:
         config, controller, plant = case_controller(name, 200)
@@ -53,19 +59,30 @@ def worker(cases: list[str]) -> None:
         print(1e6 * (time.perf_counter() - t0) / int(calls), flush=True)
 
 
-def start(src: str, cases: list[str], core: str | None) -> subprocess.Popen:
+def start(src: str, cases: list[str], core: str) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=os.path.abspath(src), SWINGUP_CACHE_DIR="")
-    pin = ["taskset", "-c", core] if core else []
-    command = [*pin, sys.executable, __file__, "--worker", *cases]
+    command = [sys.executable, __file__, "--worker", core, *cases]
     return subprocess.Popen(
         command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env
     )
 
 
-def ask(process: subprocess.Popen, line: str) -> str:
-    process.stdin.write(line + "\n")
-    process.stdin.flush()
-    return process.stdout.readline().strip()
+def reply(workers: dict, label: str, line: str | None = None) -> str:
+    """Send ``line`` (if any) to worker ``label`` and return its next answer; stop both
+    workers and exit with a message if it has died."""
+    process = workers[label]
+    try:
+        if line is not None:
+            process.stdin.write(line + "\n")
+            process.stdin.flush()
+        answer = process.stdout.readline().strip()
+    except BrokenPipeError:
+        answer = ""
+    if not answer:
+        for other in workers.values():
+            other.kill()
+        sys.exit(f"worker {label} died (exit code {process.wait()}; its error is above)")
+    return answer
 
 
 def main() -> None:
@@ -75,18 +92,22 @@ def main() -> None:
     parser.add_argument("--cases", default="ilqr-paper-H10,ddp-paper-H10", help="bench cases")
     parser.add_argument("--rounds", type=int, default=10)
     parser.add_argument("--calls", type=int, default=500, help="calls per block")
-    parser.add_argument("--core", default="1", help="CPU to pin both workers to ('' = none)")
+    last_cpu = str((os.cpu_count() or 1) - 1)
+    parser.add_argument("--core", default=last_cpu, help="CPU to pin both workers to ('' = none)")
     args = parser.parse_args()
     cases = args.cases.split(",")
+    for src in (args.a, args.b):
+        if not os.path.isfile(os.path.join(src, "swingup", "__init__.py")):
+            sys.exit(f"{src} is not a src folder: it has no swingup/__init__.py")
     workers = {"A": start(args.a, cases, args.core), "B": start(args.b, cases, args.core)}
-    for label, process in workers.items():
-        if process.stdout.readline().strip() != "ready":
-            sys.exit(f"worker {label} failed to start (see its error above)")
+    for label in workers:
+        if reply(workers, label) != "ready":
+            sys.exit(f"worker {label} did not start")
     times = {(label, case): [] for label in workers for case in cases}
     for r in range(args.rounds):
         for case in cases:
             for label in ("A", "B") if r % 2 == 0 else ("B", "A"):
-                times[label, case].append(float(ask(workers[label], f"{case} {args.calls}")))
+                times[label, case].append(float(reply(workers, label, f"{case} {args.calls}")))
     for case in cases:
         a, b = np.array(times["A", case]), np.array(times["B", case])
         ratio = b / a
@@ -102,6 +123,6 @@ def main() -> None:
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--worker"]:
-        worker(sys.argv[2:])
+        worker(sys.argv[2], sys.argv[3:])
     else:
         main()

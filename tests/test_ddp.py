@@ -414,12 +414,12 @@ def test_both_tensor_methods_give_the_same_second_order_pass(integrator):
         return ddp.backward_pass(problem, xs, us, d, reg, second_order)
 
     batched, in_sweep, own_jacobians = sweep(True, True), sweep(True), sweep(True, False, False)
-    gauss_newton = sweep(False)
+    gauss_newton, gauss_newton_own = sweep(False), sweep(False, False, False)
     for a in ("k", "K", "dV1", "dV2"):
         for other in (in_sweep, own_jacobians):
             np.testing.assert_allclose(getattr(other, a), getattr(batched, a), rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(
-            getattr(sweep(False, False, False), a), getattr(gauss_newton, a), rtol=1e-9, atol=1e-9
+            getattr(gauss_newton_own, a), getattr(gauss_newton, a), rtol=1e-9, atol=1e-9
         )
     assert bool(in_sweep.ok) == bool(batched.ok) == bool(own_jacobians.ok)
     assert not np.allclose(in_sweep.k, gauss_newton.k)  # the tensor term is really there

@@ -105,7 +105,8 @@ def _ddp_breakdown(problem, settings, x0, plan, calls) -> dict:
     second = settings.second_order
     reg = ddp.Regularization.init()
     batched = second and settings.tensor == "batched"
-    lin = jax.jit(lambda p, a, b: ddp.linearize(p, a, b, batched))
+    in_sweep = second and settings.tensor == "in_sweep"  # Jacobians in the sweep, as solve
+    lin = jax.jit(lambda p, a, b: ddp.linearize(p, a, b, batched, not in_sweep))
     d = lin(problem, xs, us)
     back = jax.jit(lambda p, d: ddp.backward_pass(p, xs, us, d, reg, second))
     bp = back(problem, d)

@@ -18,7 +18,7 @@ them (``DDPSettings.tensor``):
   (F(z), F_z^T V'_x), one reverse pass.  The tangents of F(z) are the columns of F_z, so
   the same pass gives the knot's Jacobians and the sweep needs no separate ones.  With
   the solve compiled as one kernel this is the cheaper one (DDP `paper` warm step 0.22 ->
-  0.09 ms, H = 50 0.72 -> 0.23 ms; the shared pass another 10-30 %).
+  0.09 ms, H = 50 0.72 -> 0.23 ms; the shared pass another ~10 % at H = 10).
 - ``"batched"``: the whole tensor F_zz (H, n, n+m, n+m) for all knots at once by
   forward-over-forward autodiff outside the sweep ((n+m)^2 second-order directions of
   all n outputs), contracted with V'_x inside it.  More arithmetic, but a smaller
