@@ -10,9 +10,10 @@ What is measured, per case (a controller at given settings):
 - MPPI: ``sample_steps_per_s`` = K H iterations / warm median (model steps simulated per s);
 - ``breakdown_ms``: the pieces of one solver iteration, each jitted and timed on its own at
   a warm point of the episode (median of many calls; each includes one dispatch, about
-  ``noop_call_ms``): DDP -- derivatives (dynamics Jacobians and cost expansions, plus the
-  tensor F_zz for second order with ``tensor="batched"``), backward pass (with the
-  in-sweep tensor term for second order by default), one forward rollout (one line-search
+  ``noop_call_ms``): DDP -- derivatives as ``solve`` computes them (cost expansions; the
+  dynamics Jacobians, except for second order by default, whose sweep makes them with the
+  tensor term; the tensor F_zz with ``tensor="batched"``), backward pass, one forward
+  rollout (one line-search
   trial); MPPI -- sampling the noise, the K rollouts with their costs, the whole update.
 
 ``batched`` runs closed-loop episodes for many initial states at once under ``vmap``
@@ -104,9 +105,7 @@ def _ddp_breakdown(problem, settings, x0, plan, calls) -> dict:
     xs, us, K = plan
     second = settings.second_order
     reg = ddp.Regularization.init()
-    batched = second and settings.tensor == "batched"
-    in_sweep = second and settings.tensor == "in_sweep"  # Jacobians in the sweep, as solve
-    lin = jax.jit(lambda p, a, b: ddp.linearize(p, a, b, batched, not in_sweep))
+    lin = jax.jit(lambda p, a, b: ddp.linearize_for(p, a, b, settings))
     d = lin(problem, xs, us)
     back = jax.jit(lambda p, d: ddp.backward_pass(p, xs, us, d, reg, second))
     bp = back(problem, d)

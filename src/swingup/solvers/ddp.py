@@ -193,6 +193,21 @@ def linearize(
     )
 
 
+def linearize_for(
+    problem: Problem, xs: jax.Array, us: jax.Array, settings: DDPSettings
+) -> _Derivatives:
+    """``linearize`` as ``solve`` needs it under ``settings``: with F_zz for ``"batched"``
+    full DDP, without Jacobians for ``"in_sweep"`` full DDP (its sweep makes them)."""
+    second = settings.second_order
+    return linearize(
+        problem,
+        xs,
+        us,
+        second and settings.tensor == "batched",
+        not (second and settings.tensor == "in_sweep"),
+    )
+
+
 class _Backward(NamedTuple):
     k: jax.Array
     K: jax.Array
@@ -330,10 +345,7 @@ def solve(
     alphas = s.line_search_factor ** jnp.arange(s.line_search_steps)
 
     def iterate(c: _Loop) -> _Loop:
-        batched, in_sweep = s.tensor == "batched", s.tensor == "in_sweep"
-        d = linearize(
-            problem, c.xs, c.us, s.second_order and batched, not (s.second_order and in_sweep)
-        )
+        d = linearize_for(problem, c.xs, c.us, s)
 
         # Backward pass, raising the regularisation until Q_uu is positive definite.  In
         # full DDP a failed pass is first retried at the same mu without the tensor terms
