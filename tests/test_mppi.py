@@ -471,14 +471,72 @@ def test_default_preset_mppi_swings_up_from_hanging_and_holds():
 
 @pytest.mark.parametrize("samples", [300, 256])
 def test_chunked_rollouts_equal_the_whole_batch(pendulum_problem, samples):
-    """Rolling out in chunks (the last one padded) changes only the speed."""
+    """Rolling out in blocks (the last one padded) changes only the speed; the control sums
+    are sum_t w_t . (v_t - u_t) of the projected samples v = clip(u + eps)."""
     x0 = jnp.array([0.0, 0.0, 2.0, 0.5, 2.5, -0.5])
-    vs = paper_noise(jax.random.key(3), pendulum_problem, samples=samples)
-    whole = mppi.rollout_costs(pendulum_problem, mppi.MPPISettings(), x0, vs)
-    chunked = mppi.rollouts(pendulum_problem, mppi.MPPISettings(rollout_chunk=128), x0, vs)
-    for a, b in zip(chunked, whole, strict=True):
+    eps = paper_noise(jax.random.key(3), pendulum_problem, samples=samples)
+    us = jnp.linspace(-20.0, 20.0, 10)[:, None]
+    weights = jnp.linspace(1.0, 2.0, 10)[:, None]
+    s = mppi.MPPISettings()
+    costs, sums, applied = mppi.rollout_costs(
+        pendulum_problem, s, x0, us, eps.swapaxes(0, 1), weights
+    )
+    assert applied is None  # without hand-over the applied controls are the samples
+    vs = pendulum_problem.clip(us[None] + eps)
+    np.testing.assert_allclose(sums, jnp.einsum("hm,khm->k", weights, vs - us[None]), rtol=1e-12)
+    chunked = mppi.rollouts(pendulum_problem, replace(s, rollout_chunk=128), x0, vs)
+    for a, b in zip(chunked, (costs, vs), strict=True):
         assert a.shape == b.shape
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)
+    blocks = mppi.to_blocks(eps, 128)
+    b_costs, b_sums, _ = mppi.block_rollouts(
+        pendulum_problem, replace(s, rollout_chunk=128), x0, us, blocks, weights
+    )
+    np.testing.assert_allclose(b_costs.reshape(-1)[:samples], costs, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(b_sums.reshape(-1)[:samples], sums, rtol=1e-12, atol=1e-9)
+
+
+def test_block_layout_round_trip():
+    """Sample k is block k // C, column k % C; the padding of the last block is zeros."""
+    a = jnp.arange(7 * 3 * 2.0).reshape(7, 3, 2)
+    blocks = mppi.to_blocks(a, 3)
+    assert blocks.shape == (3, 3, 3, 2)
+    np.testing.assert_array_equal(blocks[1, :, 2], a[5])
+    np.testing.assert_array_equal(blocks[2, :, 1:], 0.0)
+    np.testing.assert_array_equal(mppi.to_samples(blocks, 7), a)
+    assert mppi.block_shape(mppi.MPPISettings(samples=7, rollout_chunk=3)) == (3, 3)
+    assert mppi.block_shape(mppi.MPPISettings(samples=7, rollout_chunk=256)) == (1, 7)
+
+
+def test_padded_blocks_get_no_weight(pendulum_problem):
+    """K = 300 in blocks of 128: the 84 padding samples neither weigh nor count."""
+    x0 = jnp.array([0.0, 0.0, 0.5, 0.0, -0.3, 0.0])
+    s = mppi.MPPISettings(samples=300, rollout_chunk=128, temperature=1e3)
+    eps = mppi.sample_noise(jax.random.key(1), s, (300, 10, 1), 80.0)
+    upd = update(pendulum_problem, x0, jnp.zeros((10, 1)), eps, jnp.array([80.0]), s)
+    whole = update(
+        pendulum_problem,
+        x0,
+        jnp.zeros((10, 1)),
+        eps,
+        jnp.array([80.0]),
+        replace(s, rollout_chunk=512),
+    )
+    assert upd.weights.shape == (300,)
+    np.testing.assert_allclose(upd.weights, whole.weights, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(upd.us, whole.us, rtol=1e-9, atol=1e-12)
+    blocked = mppi.block_update(
+        pendulum_problem,
+        x0,
+        jnp.zeros((10, 1)),
+        mppi.to_blocks(eps, 128),
+        jnp.array([80.0]),
+        s,
+        300,
+    )
+    assert blocked.weights.shape == (3, 128)
+    np.testing.assert_array_equal(blocked.weights[2, 300 - 256 :], 0.0)
+    assert np.isinf(np.asarray(blocked.costs[2, 300 - 256 :])).all()
 
 
 def test_noise_is_standard_normal_scaled_and_filtered():
@@ -486,9 +544,8 @@ def test_noise_is_standard_normal_scaled_and_filtered():
     s = mppi.MPPISettings()
     flat = mppi.sample_noise(key, s, (100, 10, 1), 2.0)
     words = threefry.key_words(key)
-    np.testing.assert_array_equal(
-        flat, 2.0 * threefry.standard_normal(words, (100, 10, 1), "float64")
-    )
+    blocks = 2.0 * threefry.standard_normal(words, (1, 10, 100, 1), "float64")  # time-major
+    np.testing.assert_array_equal(flat, mppi.to_samples(blocks, 100))
     noise = np.asarray(mppi.sample_noise(key, s, (1000, 50, 2), jnp.float32(1.0)))
     assert noise.shape == (1000, 50, 2) and noise.dtype == np.float32
     n = noise.size  # 1e5: thresholds at 5 standard errors

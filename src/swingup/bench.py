@@ -129,10 +129,10 @@ def _mppi_breakdown(problem, settings, x0, us, calls) -> dict:
     H, m = us.shape
     sigma = jnp.broadcast_to(jnp.asarray(s.sigma, x0.dtype), (m,))
     key = jax.random.key(1)
-    noise = jax.jit(lambda k, sig: mppi.sample_noise(k, s, (s.samples, H, m), sig))
+    noise = jax.jit(lambda k, sig: mppi.block_noise(k, s, H, sig))
     eps = noise(key, sigma)
-    roll = jax.jit(lambda p, e: mppi.rollouts(p, s, x0, p.clip(us[None] + e)))
-    upd = jax.jit(lambda p, e: mppi.update(p, x0, us, e, sigma, s))
+    roll = jax.jit(lambda p, e: mppi.block_rollouts(p, s, x0, us, e, us / sigma**2))
+    upd = jax.jit(lambda p, e: mppi.block_update(p, x0, us, e, sigma, s, s.samples))
     return {
         "sampling": median_ms(noise, key, sigma, calls=calls),
         "rollouts_and_costs": median_ms(roll, problem, eps, calls=calls),

@@ -47,6 +47,11 @@ Options beyond the paper, all off by default (the ``paper`` preset is the paper'
   ``energy`` (``problem.dynamics.system.energy``): guidance towards the target's energy
   for horizons too short to see the top from the bottom (zero to 4th order at the target).
 
+Layout: ``solve`` keeps the K samples in blocks of C = min(K, ``rollout_chunk``), time-major
+inside a block, (B, H, C, m) with sample k = b C + c (``block_noise``, ``block_rollouts``,
+``block_update``); ``sample_noise``, ``rollouts`` and ``update`` take and give the sample
+layout (K, H, m) (``to_samples``, ``to_blocks``).
+
 Every weight, sigma, lambda and matrix is traced data (changing them never recompiles);
 only the sample count, the number of iterations and the boolean switches are static.
 
@@ -58,7 +63,7 @@ Example
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import jax
@@ -77,8 +82,8 @@ class MPPISettings:
     """Sampling settings; shapes and switches static, everything else traced data.
 
     ``value_matrix`` (n, n) and ``lqr_gain`` (m, n) are optional arrays (None: unused);
-    ``handover`` needs both.  More than ``rollout_chunk`` samples are rolled out
-    (``rollouts``) in chunks of that many, one chunk after another.
+    ``handover`` needs both.  The samples are drawn and rolled out in blocks of
+    ``rollout_chunk`` (``block_shape``), one block after another.
     """
 
     samples: int = field(default=100, metadata=dict(static=True))
@@ -117,7 +122,8 @@ class MPPIResult(NamedTuple):
 
 
 class Update(NamedTuple):
-    """One MPPI update, for inspection and tests."""
+    """One MPPI update, for inspection and tests (``update``; ``block_update`` gives the
+    per-sample fields in block layout: weights and costs (B, C), eps (B, H, C, m))."""
 
     us: jax.Array  # (H, m) updated nominal
     weights: jax.Array  # (K,) normalised weights, zero for non-finite samples
@@ -127,9 +133,33 @@ class Update(NamedTuple):
     effective_samples: jax.Array  # () 1 / sum w^2 (0 when no sample is finite)
 
 
-def _smoothed_normal(key: jax.Array, shape: tuple[int, int, int], dtype, beta):
-    """Standard normal (K, H, m) for ``key`` (``threefry.standard_normal``), low-pass
-    filtered in time by ``beta``:
+def block_shape(settings: MPPISettings, samples: int | None = None) -> tuple[int, int]:
+    """(B, C): ``samples`` (default ``settings.samples``) rolled out as B blocks of
+    C = min(K, ``rollout_chunk``) samples, the last block padded."""
+    K = settings.samples if samples is None else samples
+    C = min(K, settings.rollout_chunk)
+    return -(-K // C), C
+
+
+def to_samples(blocks: jax.Array, samples: int) -> jax.Array:
+    """Block layout (B, H, C, m) -> sample layout (K, H, m); sample k = b C + c."""
+    B, H, C, m = blocks.shape
+    return jnp.swapaxes(blocks, 1, 2).reshape(B * C, H, m)[:samples]
+
+
+def to_blocks(per_sample: jax.Array, chunk: int) -> jax.Array:
+    """Sample layout (K, H, m) -> block layout (B, H, C, m) with C = min(K, chunk), the
+    padding zeros."""
+    K, H, m = per_sample.shape
+    C = min(K, chunk)
+    B = -(-K // C)
+    padded = jnp.concatenate([per_sample, jnp.zeros((B * C - K, H, m), per_sample.dtype)])
+    return jnp.swapaxes(padded.reshape(B, C, H, m), 1, 2)
+
+
+def _smoothed_normal(key: jax.Array, shape: tuple[int, int, int, int], dtype, beta):
+    """Standard normal (B, H, C, m) for ``key`` (``threefry.standard_normal``), low-pass
+    filtered in time (axis 1) by ``beta``:
     e_0 = w_0, e_t = beta e_(t-1) + sqrt(1 - beta^2) w_t.  The filter runs only where
     ``beta != 0`` (a branch, as beta is traced): its scan over time cost 0.6 ms of an MPPI
     step at K = 4096, H = 50."""
@@ -140,23 +170,38 @@ def _smoothed_normal(key: jax.Array, shape: tuple[int, int, int], dtype, beta):
             e = beta * prev + jnp.sqrt(1.0 - beta**2) * w
             return e, e
 
-        _, smooth = jax.lax.scan(filt, white[:, 0], jnp.swapaxes(white, 0, 1)[1:])
-        return jnp.concatenate([white[:, :1], jnp.swapaxes(smooth, 0, 1)], axis=1)
+        by_time = jnp.moveaxis(white, 1, 0)
+        _, smooth = jax.lax.scan(filt, by_time[0], by_time[1:])
+        return jnp.moveaxis(jnp.concatenate([by_time[:1], smooth]), 0, 1)
 
     return jax.lax.cond(beta == 0.0, lambda w: w, filtered, white)
 
 
-def sample_noise(key: jax.Array, settings: MPPISettings, shape: tuple[int, int, int], sigma):
-    """Gaussian perturbations (K, H, m) of standard deviation ``sigma`` (float32 or
-    float64), low-pass filtered in time by ``noise_smoothing`` (``_smoothed_normal``).
+def block_noise(key: jax.Array, settings: MPPISettings, horizon: int, sigma) -> jax.Array:
+    """Gaussian perturbations in block layout (B, H, C, m) (``block_shape``) of standard
+    deviation ``sigma`` (m,) (float32 or float64), low-pass filtered in time by
+    ``noise_smoothing`` (``_smoothed_normal``); the padding samples of the last block are
+    drawn too (their weight is zero).
 
     The numbers come from ``threefry.standard_normal`` in one draw: the written-out hash
     needs no temporaries, so XLA computes the whole draw in one vectorised loop.  (Drawn
     in chunks inside ``lax.map``, the loop writes each chunk into the result in place, and
     XLA:CPU does not vectorise such in-place loops: erfinv cost 6 ns per number there
     against 1.8 ns, benchmarks/RESULTS.md.)"""
-    dtype = jnp.result_type(sigma)
-    return _smoothed_normal(key, shape, dtype, settings.noise_smoothing) * sigma
+    sigma = jnp.asarray(sigma)
+    B, C = block_shape(settings)
+    shape = (B, horizon, C, sigma.shape[-1] if sigma.ndim else 1)
+    white = _smoothed_normal(key, shape, jnp.result_type(sigma), settings.noise_smoothing)
+    return white * sigma
+
+
+def sample_noise(key: jax.Array, settings: MPPISettings, shape: tuple[int, int, int], sigma):
+    """``block_noise`` in sample layout (K, H, m) for ``shape`` = (K, H, m): the
+    perturbations ``solve`` draws with ``key``."""
+    K, H, m = shape
+    sigma = jnp.broadcast_to(jnp.asarray(sigma), (m,))
+    settings = replace(settings, samples=K)
+    return to_samples(block_noise(key, settings, H, sigma), K)
 
 
 def error(problem: Problem, settings: MPPISettings, x: jax.Array) -> jax.Array:
@@ -223,53 +268,104 @@ def stage_cost(problem: Problem, settings: MPPISettings, x: jax.Array, u: jax.Ar
     return cost
 
 
-def rollout_costs(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: jax.Array):
-    """Costs (K,) and applied controls (K, H, m) of the sequences ``vs`` (K, H, m) from
-    ``x0``: one fused scan over time with the K samples side by side (states not stored).
-    The applied controls differ from ``vs`` only where the hand-over policy acted."""
-    K = vs.shape[0]
+def rollout_costs(
+    problem: Problem,
+    settings: MPPISettings,
+    x0: jax.Array,
+    us: jax.Array,
+    eps: jax.Array,
+    control_weights: jax.Array,
+):
+    """Rollouts of the C samples ``v = clip(us + eps)`` from ``x0``, with ``us`` (H, m) and
+    time-major ``eps`` (H, C, m): the state costs (C,), the sums
+    ``sum_t control_weights_t . (v_t - us_t)`` (C,) with ``control_weights`` (H, m), and
+    with ``handover`` the applied controls (H, C, m), which differ from ``v`` where the
+    hand-over policy acted (None without: they are ``v``).  One fused scan over time with
+    the samples side by side (states not stored).
+
+    The samples are formed inside the scan: XLA:CPU fuses cheap producers into each of
+    their consumers, and noise read outside a loop would be drawn again, hash and all, for
+    every use.  The control term as a separate contraction cost a transpose of all K x H
+    controls."""
+    C = eps.shape[1]
     policy = jax.vmap(lambda x, v: _policy(problem, settings, x, v))
     step = jax.vmap(problem.dynamics.step)
     stage = jax.vmap(lambda x, u: stage_cost(problem, settings, x, u))
 
-    def tick(carry, v):
-        x, total = carry
-        v = policy(x, v).astype(x.dtype)  # a float64 constant must not widen the carry
-        return (step(x, v).astype(x.dtype), total + stage(x, v).astype(total.dtype)), v
+    def tick(carry, inputs):
+        x, total, control = carry
+        u, e, weight = inputs
+        v = policy(x, problem.clip(u + e)).astype(x.dtype)  # a float64 constant must not widen
+        control = control + ((v - u) @ weight).astype(control.dtype)
+        new = (step(x, v).astype(x.dtype), total + stage(x, v).astype(total.dtype), control)
+        return new, (v if settings.handover else None)
 
-    x = jnp.broadcast_to(x0, (K, x0.shape[0]))
-    zero = jnp.zeros(K, dtype=x0.dtype)
-    (x, total), applied = jax.lax.scan(tick, (x, zero), jnp.swapaxes(vs, 0, 1))
+    x = jnp.broadcast_to(x0, (C, x0.shape[0]))
+    zero = jnp.zeros(C, dtype=x0.dtype)
+    inputs = (us[:, None, :], eps, control_weights)
+    (x, total, control), applied = jax.lax.scan(tick, (x, zero, zero), inputs)
     costs = total + jax.vmap(lambda z: terminal_cost(problem, settings, z))(x)
-    return costs, jnp.swapaxes(applied, 0, 1)
+    return costs, control, applied
+
+
+def block_rollouts(
+    problem: Problem,
+    settings: MPPISettings,
+    x0: jax.Array,
+    us: jax.Array,
+    eps: jax.Array,
+    control_weights: jax.Array,
+):
+    """``rollout_costs`` of the blocks ``eps`` (B, H, C, m) around ``us`` (H, m), one block
+    after another: state costs (B, C), control sums (B, C) and with ``handover`` the
+    applied controls (B, H, C, m) (None without).
+
+    Blocks of C samples: with the whole batch at once the rollout's states (K, n) outgrow
+    the L1 cache at K ~ 1000, and chunks of 128-512 made MPPI K = 1024 and 4096 (H = 50,
+    float32) twice as fast on the development CPU.  Time-major blocks: each step of the
+    scan reads a contiguous row of noise, where the sample layout (K, H, m) needed a
+    transpose of every block, in and out (benchmarks/RESULTS.md)."""
+
+    def block(e):
+        return rollout_costs(problem, settings, x0, us, e, control_weights)
+
+    if eps.shape[0] == 1:
+        return jax.tree.map(lambda a: a[None], block(eps[0]))
+    return jax.lax.map(block, eps)
 
 
 def rollouts(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: jax.Array):
-    """``rollout_costs`` of all K samples, in chunks of ``settings.rollout_chunk`` samples
-    one after another (the last chunk padded).  The rollout steps every sample of a chunk
-    together; with the whole batch at once its states (K, n) outgrow the L1 cache at
-    K ~ 1000, and chunks of 128-512 made MPPI K = 1024 and 4096 (H = 50, float32) twice as
-    fast on the development CPU (benchmarks/RESULTS.md)."""
-    K, chunk = vs.shape[0], settings.rollout_chunk
-    if K <= chunk:
-        return rollout_costs(problem, settings, x0, vs)
-    n = -(-K // chunk)
-    padded = jnp.concatenate([vs, jnp.zeros((n * chunk - K, *vs.shape[1:]), vs.dtype)])
-    costs, applied = jax.lax.map(
-        lambda v: rollout_costs(problem, settings, x0, v), padded.reshape(n, chunk, *vs.shape[1:])
-    )
-    return costs.reshape(n * chunk)[:K], applied.reshape(n * chunk, *vs.shape[1:])[:K]
+    """Costs (K,) and applied controls (K, H, m) of the sequences ``vs`` (K, H, m),
+    projected onto the box, from ``x0``: ``block_rollouts`` in blocks of
+    ``settings.rollout_chunk`` samples."""
+    K, H, m = vs.shape
+    blocks = to_blocks(vs, settings.rollout_chunk)
+    zeros = jnp.zeros((H, m), vs.dtype)
+    costs, _, applied = block_rollouts(problem, settings, x0, zeros, blocks, zeros)
+    applied = problem.clip(blocks) if applied is None else applied
+    return costs.reshape(-1)[:K], to_samples(applied, K)
 
 
-def update(
-    problem: Problem, x0: jax.Array, us: jax.Array, eps: jax.Array, sigma, settings: MPPISettings
+def block_update(
+    problem: Problem,
+    x0: jax.Array,
+    us: jax.Array,
+    eps: jax.Array,
+    sigma,
+    settings: MPPISettings,
+    samples: int,
 ) -> Update:
-    """One MPPI update of the nominal ``us`` (H, m) with raw perturbations ``eps`` (K, H, m)
-    of standard deviation ``sigma`` (m,)."""
-    vs = problem.clip(us[None] + eps)
-    state_costs, vs = rollouts(problem, settings, x0, vs)
-    eps = vs - us[None]
+    """One MPPI update of the nominal ``us`` (H, m) with raw perturbations ``eps`` in block
+    layout (B, H, C, m) (the first ``samples`` of them count, the padding gets weight 0)
+    of standard deviation ``sigma`` (m,).  ``weights``, ``costs`` (B, C) and ``eps`` of
+    the result are in block layout too."""
+    state_costs, control_sums, applied = block_rollouts(
+        problem, settings, x0, us, eps, us / sigma**2
+    )
     finite = jnp.isfinite(state_costs)
+    B, C = state_costs.shape
+    if B * C > samples:
+        finite = finite & (jnp.arange(B * C).reshape(B, C) < samples)
     state_costs = jnp.where(finite, state_costs, jnp.inf)
     if settings.relative_temperature:
         best = jnp.min(state_costs)
@@ -279,15 +375,41 @@ def update(
         lam = settings.temperature * jnp.maximum(spread, 1e-12)
     else:
         lam = jnp.asarray(settings.temperature, dtype=state_costs.dtype)
-    control_term = settings.control_cost * lam * jnp.einsum("hm,khm->k", us / sigma**2, eps)
+    control_term = settings.control_cost * lam * control_sums
     costs = jnp.where(finite, state_costs + control_term, jnp.inf)
     baseline = jnp.min(costs)
     any_finite = jnp.isfinite(baseline)
     w = jnp.where(finite, jnp.exp(-(costs - jnp.where(any_finite, baseline, 0.0)) / lam), 0.0)
     w = jnp.where(any_finite, w / jnp.sum(w), 0.0)
     ess = jnp.where(any_finite, 1.0 / jnp.sum(w**2), 0.0)
-    new_us = us + jnp.einsum("k,khm->hm", w, jnp.where(finite[:, None, None], eps, 0.0))
+
+    def weighted_sum(block):
+        """sum_c w_c eps_c over the finite samples of one block, (H, m)."""
+        e, a, wb, fb = block
+        shift = (problem.clip(us[:, None] + e) if a is None else a) - us[:, None]
+        return jnp.sum(jnp.where(fb[None, :, None], wb[None, :, None] * shift, 0.0), axis=1)
+
+    # block by block, from the noise again: the applied controls (without hand-over the
+    # sampled ones) are never stored, and a loop reads the noise XLA stored for the
+    # rollouts instead of drawing it again
+    new_us = us + jnp.sum(jax.lax.map(weighted_sum, (eps, applied, w, finite)), axis=0)
+    nominal = us[None, :, None]
+    eps = (problem.clip(nominal + eps) if applied is None else applied) - nominal
     return Update(new_us, w, costs, eps, lam, ess)
+
+
+def update(
+    problem: Problem, x0: jax.Array, us: jax.Array, eps: jax.Array, sigma, settings: MPPISettings
+) -> Update:
+    """One MPPI update of the nominal ``us`` (H, m) with raw perturbations ``eps`` (K, H, m)
+    of standard deviation ``sigma`` (m,): ``block_update`` in sample layout."""
+    K = eps.shape[0]
+    upd = block_update(problem, x0, us, to_blocks(eps, settings.rollout_chunk), sigma, settings, K)
+    return upd._replace(
+        weights=upd.weights.reshape(-1)[:K],
+        costs=upd.costs.reshape(-1)[:K],
+        eps=to_samples(upd.eps, K),
+    )
 
 
 def plan_rollout(problem: Problem, settings: MPPISettings, x0: jax.Array, us: jax.Array):
@@ -354,10 +476,10 @@ def _solve(
             us, _, _ = carry
             key, i = inputs
             sigma_i = sigma * s.sigma_decay**i
-            eps = sample_noise(key, s, (s.samples, H, m), sigma_i)
+            eps = block_noise(key, s, H, sigma_i)
             if s.keep_nominal:
-                eps = eps.at[0].set(0.0)
-            upd = update(problem, x0, us, eps, sigma_i, s)
+                eps = eps.at[0, :, 0].set(0.0)
+            upd = block_update(problem, x0, us, eps, sigma_i, s, s.samples)
             new_us = jnp.where(jnp.all(jnp.isfinite(upd.us)), upd.us, us)
             new = (new_us, upd.effective_samples, jnp.min(upd.costs))
             return jax.tree.map(lambda a, b: a.astype(b.dtype), new, carry), None
