@@ -508,6 +508,28 @@ def test_block_layout_round_trip():
     assert mppi.block_shape(mppi.MPPISettings(samples=7, rollout_chunk=256)) == (1, 7)
 
 
+def test_block_size_changes_only_the_speed(pendulum_problem):
+    """The noise of sample k at time t is counter (t K + k) m + j whatever the blocks, so
+    the same key gives the same solve for every ``rollout_chunk``."""
+    x0 = jnp.array([0.0, 0.0, 2.5, 0.0, 2.8, 0.0])
+    s = mppi.MPPISettings(samples=300, temperature=10.0, noise_smoothing=0.5)
+    one = mppi.sample_noise(jax.random.key(2), s, (300, 10, 1), 1.0)
+    for chunk in (128, 77):
+        np.testing.assert_array_equal(
+            mppi.sample_noise(
+                jax.random.key(2), replace(s, rollout_chunk=chunk), (300, 10, 1), 1.0
+            ),
+            one,
+        )
+    results = [
+        solve(
+            pendulum_problem, x0, jnp.zeros((10, 1)), jax.random.key(2), replace(s, rollout_chunk=c)
+        )
+        for c in (128, 512)
+    ]
+    np.testing.assert_allclose(results[0].us, results[1].us, rtol=1e-10, atol=1e-10)
+
+
 def test_padded_blocks_get_no_weight(pendulum_problem):
     """K = 300 in blocks of 128: the 84 padding samples neither weigh nor count."""
     x0 = jnp.array([0.0, 0.0, 0.5, 0.0, -0.3, 0.0])

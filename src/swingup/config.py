@@ -138,7 +138,7 @@ class MPPIConfig:
     error_limit: list[float] = field(default_factory=lambda: [math.inf] * 6)
     region_limit: list[float] = field(default_factory=lambda: [math.inf] * 6)
     model_substeps: int = 0
-    rollout_chunk: int = 256  # samples rolled out together (swingup.solvers.mppi)
+    rollout_chunk: int = 256  # samples rolled out together (speed only; swingup.solvers.mppi)
 
 
 @dataclass

@@ -63,11 +63,14 @@ Example
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+from jax import lax
 
 from swingup.errors import ConfigError
 from swingup.problem import Problem
@@ -82,8 +85,8 @@ class MPPISettings:
     """Sampling settings; shapes and switches static, everything else traced data.
 
     ``value_matrix`` (n, n) and ``lqr_gain`` (m, n) are optional arrays (None: unused);
-    ``handover`` needs both.  The samples are drawn and rolled out in blocks of
-    ``rollout_chunk`` (``block_shape``), one block after another.
+    ``handover`` needs both.  The samples are rolled out in blocks of ``rollout_chunk``
+    (``block_shape``), one block after another; the block size changes the speed only.
     """
 
     samples: int = field(default=100, metadata=dict(static=True))
@@ -157,13 +160,24 @@ def to_blocks(per_sample: jax.Array, chunk: int) -> jax.Array:
     return jnp.swapaxes(padded.reshape(B, C, H, m), 1, 2)
 
 
-def _smoothed_normal(key: jax.Array, shape: tuple[int, int, int, int], dtype, beta):
-    """Standard normal (B, H, C, m) for ``key`` (``threefry.standard_normal``), low-pass
-    filtered in time (axis 1) by ``beta``:
+def _counters(samples: int, shape: tuple[int, int, int, int]) -> jax.Array:
+    """uint32 counters (B, H, C, m) of the time-major sample order: the number for sample
+    k = b C + c at time t, input j is counter (t K + k) m + j, whatever the block size (the
+    padding samples, k >= K, reuse other samples' counters; they weigh nothing)."""
+    b, t, c, j = (lax.broadcasted_iota(jnp.uint32, shape, d) for d in range(4))
+    k = b * np.uint32(shape[2]) + c
+    return (t * np.uint32(samples) + k) * np.uint32(shape[3]) + j
+
+
+def _smoothed_normal(key: jax.Array, samples: int, shape: tuple[int, int, int, int], dtype, beta):
+    """Standard normal (B, H, C, m) for ``key`` (``threefry.normal_at`` of ``_counters``),
+    low-pass filtered in time (axis 1) by ``beta``:
     e_0 = w_0, e_t = beta e_(t-1) + sqrt(1 - beta^2) w_t.  The filter runs only where
     ``beta != 0`` (a branch, as beta is traced): its scan over time cost 0.6 ms of an MPPI
     step at K = 4096, H = 50."""
-    white = threefry.standard_normal(threefry.key_words(key), shape, dtype)
+    if math.prod(shape) > 2**32:
+        raise ValueError(f"MPPI draws at most 2**32 numbers per key, not {math.prod(shape)}")
+    white = threefry.normal_at(threefry.key_words(key), _counters(samples, shape), dtype)
 
     def filtered(white):
         def filt(prev, w):
@@ -180,28 +194,34 @@ def _smoothed_normal(key: jax.Array, shape: tuple[int, int, int, int], dtype, be
 def block_noise(key: jax.Array, settings: MPPISettings, horizon: int, sigma) -> jax.Array:
     """Gaussian perturbations in block layout (B, H, C, m) (``block_shape``) of standard
     deviation ``sigma`` (m,) (float32 or float64), low-pass filtered in time by
-    ``noise_smoothing`` (``_smoothed_normal``); the padding samples of the last block are
-    drawn too (their weight is zero).
+    ``noise_smoothing`` (``_smoothed_normal``).  The numbers depend on the key and K, not
+    on the block size (``_counters``); the padding samples of the last block get numbers
+    too (their weight is zero).
 
-    The numbers come from ``threefry.standard_normal`` in one draw: the written-out hash
-    needs no temporaries, so XLA computes the whole draw in one vectorised loop.  (Drawn
+    The draw is one vectorised loop: the written-out hash needs no temporaries.  (Drawn
     in chunks inside ``lax.map``, the loop writes each chunk into the result in place, and
     XLA:CPU does not vectorise such in-place loops: erfinv cost 6 ns per number there
     against 1.8 ns, benchmarks/RESULTS.md.)"""
     sigma = jnp.asarray(sigma)
+    if sigma.ndim != 1:
+        raise ValueError(f"block_noise: sigma must have shape (m,), got {sigma.shape}")
     B, C = block_shape(settings)
-    shape = (B, horizon, C, sigma.shape[-1] if sigma.ndim else 1)
-    white = _smoothed_normal(key, shape, jnp.result_type(sigma), settings.noise_smoothing)
-    return white * sigma
+    shape = (B, horizon, C, sigma.shape[0])
+    dtype = jnp.result_type(sigma)
+    return _smoothed_normal(key, settings.samples, shape, dtype, settings.noise_smoothing) * sigma
 
 
 def sample_noise(key: jax.Array, settings: MPPISettings, shape: tuple[int, int, int], sigma):
-    """``block_noise`` in sample layout (K, H, m) for ``shape`` = (K, H, m): the
-    perturbations ``solve`` draws with ``key``."""
+    """Gaussian perturbations (K, H, m) for ``shape`` = (K, H, m) of standard deviation
+    ``sigma`` (anything that broadcasts to the shape): ``block_noise``'s numbers for
+    ``key`` in sample layout.  (``solve`` draws its i-th refinement with the i-th key of
+    ``jax.random.split(key, iterations)``, sigma times ``sigma_decay**i``, and with
+    ``keep_nominal`` zeroes sample 0.)"""
     K, H, m = shape
-    sigma = jnp.broadcast_to(jnp.asarray(sigma), (m,))
-    settings = replace(settings, samples=K)
-    return to_samples(block_noise(key, settings, H, sigma), K)
+    sigma = jnp.asarray(sigma)
+    unit = jnp.ones((m,), jnp.result_type(sigma))
+    blocks = block_noise(key, replace(settings, samples=K), H, unit)
+    return to_samples(blocks, K) * sigma
 
 
 def error(problem: Problem, settings: MPPISettings, x: jax.Array) -> jax.Array:

@@ -11,8 +11,8 @@ numbers took ~2.9 ns per number against 8-9 ns with ``jax.random.normal``
 ``jax.extend.random.threefry_2x32`` (a test checks it); only the lowering differs.
 
 ``standard_normal`` keys the hash with two words (``key_words``, drawn from any JAX key)
-and hashes the counters (index, 0).  The map from uniform to normal is
-``jax.random.normal``'s: sqrt(2) erfinv(u), u uniform on (-1, 1).
+and hashes the counters (index, 0); ``normal_at`` takes the counters themselves.  The map
+from uniform to normal is ``jax.random.normal``'s: sqrt(2) erfinv(u), u uniform on (-1, 1).
 """
 
 import math
@@ -62,9 +62,9 @@ def key_words(key: jax.Array) -> jax.Array:
     return jax.random.bits(key, (2,), jnp.uint32)
 
 
-def standard_normal(words: jax.Array, shape: tuple[int, ...], dtype=jnp.float32) -> jax.Array:
-    """Standard normal numbers of ``shape`` (float32 or float64) for the hash key
-    ``words`` (``key_words``).
+def normal_at(words: jax.Array, counter: jax.Array, dtype=jnp.float32) -> jax.Array:
+    """Standard normal numbers (float32 or float64) for the hash key ``words``
+    (``key_words``) at the uint32 ``counter`` values, one number per counter (any shape).
 
     One hash per number, counter (index, 0): float64 joins its two output words,
     float32 takes the first.  Using both words of a hash for two float32 numbers would
@@ -75,14 +75,18 @@ def standard_normal(words: jax.Array, shape: tuple[int, ...], dtype=jnp.float32)
         raise TypeError(f"standard_normal draws float32 or float64, not {dtype}")
     if jax.dtypes.canonicalize_dtype(dtype) != dtype:
         raise TypeError("standard_normal: float64 needs jax_enable_x64 (import swingup sets it)")
-    n = math.prod(shape)
-    if n > 2**32:
-        raise ValueError(f"standard_normal draws at most 2**32 numbers per key, not {n}")
-    counter = lax.iota(jnp.uint32, n)
     y0, y1 = threefry2x32(words, counter, np.uint32(0))
     if dtype == jnp.float32:
         bits = y0
     else:
         bits = (y0.astype(jnp.uint64) << np.uint64(32)) | y1.astype(jnp.uint64)
-    normal = np.array(np.sqrt(2.0), dtype) * lax.erf_inv(_uniform_open(bits, dtype))
-    return normal.reshape(shape)
+    return np.array(np.sqrt(2.0), dtype) * lax.erf_inv(_uniform_open(bits, dtype))
+
+
+def standard_normal(words: jax.Array, shape: tuple[int, ...], dtype=jnp.float32) -> jax.Array:
+    """Standard normal numbers of ``shape`` (float32 or float64) for the hash key
+    ``words`` (``key_words``): ``normal_at`` the counters 0, 1, ... in row-major order."""
+    n = math.prod(shape)
+    if n > 2**32:
+        raise ValueError(f"standard_normal draws at most 2**32 numbers per key, not {n}")
+    return normal_at(words, lax.iota(jnp.uint32, n), dtype).reshape(shape)
