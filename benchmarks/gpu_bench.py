@@ -29,10 +29,19 @@ SMALL = dict(samples=256, horizon=20, episodes=8, ddp_horizon=10, calls=5)
 
 
 def mppi_step(samples: int, horizon: int, calls: int) -> dict:
-    """Warm MPC step of the paper's MPPI at K samples and horizon H, float32."""
+    """Warm MPC step of the paper's MPPI at K samples and horizon H, float32.  Off the CPU
+    all K samples are rolled out as one block: the blocks of ``rollout_chunk`` samples
+    keep a CPU core's states in its cache, while on a GPU the samples are the parallelism
+    (the block size does not change the draws)."""
+    chunk = 256 if jax.default_backend() == "cpu" else samples
     config = apply_overrides(
         get_preset("paper"),
-        {"controller": "mppi", "mppi.samples": samples, "mppi.horizon": horizon},
+        {
+            "controller": "mppi",
+            "mppi.samples": samples,
+            "mppi.horizon": horizon,
+            "mppi.rollout_chunk": chunk,
+        },
     )
     controller = build_controller(config)
     controller = dataclasses.replace(
@@ -48,6 +57,7 @@ def mppi_step(samples: int, horizon: int, calls: int) -> dict:
     return {
         "samples": samples,
         "horizon": horizon,
+        "rollout_chunk": chunk,
         "compile_s": compile_s,
         "warm_step_ms": ms,
         "sample_steps_per_s": samples * horizon / (ms / 1e3),
