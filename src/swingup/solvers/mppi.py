@@ -136,12 +136,16 @@ class Update(NamedTuple):
     effective_samples: jax.Array  # () 1 / sum w^2 (0 when no sample is finite)
 
 
-def block_shape(settings: MPPISettings, samples: int | None = None) -> tuple[int, int]:
-    """(B, C): ``samples`` (default ``settings.samples``) rolled out as B blocks of
-    C = min(K, ``rollout_chunk``) samples, the last block padded."""
-    K = settings.samples if samples is None else samples
-    C = min(K, settings.rollout_chunk)
-    return -(-K // C), C
+def _blocks(samples: int, chunk: int) -> tuple[int, int]:
+    """(B, C): K = ``samples`` as B blocks of C = min(K, ``chunk``), the last one padded."""
+    C = min(samples, chunk)
+    return -(-samples // C), C
+
+
+def block_shape(settings: MPPISettings) -> tuple[int, int]:
+    """(B, C): the settings' K samples rolled out as B blocks of C = min(K,
+    ``rollout_chunk``) samples, the last block padded."""
+    return _blocks(settings.samples, settings.rollout_chunk)
 
 
 def to_samples(blocks: jax.Array, samples: int) -> jax.Array:
@@ -154,8 +158,7 @@ def to_blocks(per_sample: jax.Array, chunk: int) -> jax.Array:
     """Sample layout (K, H, m) -> block layout (B, H, C, m) with C = min(K, chunk), the
     padding zeros."""
     K, H, m = per_sample.shape
-    C = min(K, chunk)
-    B = -(-K // C)
+    B, C = _blocks(K, chunk)
     padded = jnp.concatenate([per_sample, jnp.zeros((B * C - K, H, m), per_sample.dtype)])
     return jnp.swapaxes(padded.reshape(B, C, H, m), 1, 2)
 
