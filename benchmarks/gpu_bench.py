@@ -22,31 +22,26 @@ import numpy as np
 from swingup.bench import median_ms
 from swingup.config import apply_overrides
 from swingup.experiments import build_controller, build_problem, get_preset
-from swingup.solvers import ddp
+from swingup.solvers import ddp, mppi
 
 FULL = dict(samples=16384, horizon=100, episodes=4096, ddp_horizon=50, calls=50)
 SMALL = dict(samples=256, horizon=20, episodes=8, ddp_horizon=10, calls=5)
 
 
 def mppi_step(samples: int, horizon: int, calls: int) -> dict:
-    """Warm MPC step of the paper's MPPI at K samples and horizon H, float32.  Off the CPU
-    all K samples are rolled out as one block: the blocks of ``rollout_chunk`` samples
-    keep a CPU core's states in its cache, while on a GPU the samples are the parallelism
-    (the block size does not change the draws)."""
-    chunk = 256 if jax.default_backend() == "cpu" else samples
+    """Warm MPC step of the paper's MPPI at K samples and horizon H, float32.  The block
+    size is MPPI's automatic one: off the CPU all K samples are rolled out as one block
+    (blocks of 256 keep a CPU core's states in its cache, while on a GPU the samples are
+    the parallelism; the block size does not change the draws)."""
     config = apply_overrides(
         get_preset("paper"),
-        {
-            "controller": "mppi",
-            "mppi.samples": samples,
-            "mppi.horizon": horizon,
-            "mppi.rollout_chunk": chunk,
-        },
+        {"controller": "mppi", "mppi.samples": samples, "mppi.horizon": horizon},
     )
     controller = build_controller(config)
     controller = dataclasses.replace(
         controller, settings=dataclasses.replace(controller.settings, dtype="float32")
     )
+    chunk = mppi.block_shape(controller.settings)[1]
     x = jnp.asarray([0.0, 0.0, 0.3, 0.0, 0.3, 0.0])
     state = controller.init(x, jax.random.key(0))
     t0 = time.perf_counter()

@@ -484,15 +484,17 @@ def test_chunked_rollouts_equal_the_whole_batch(pendulum_problem, samples):
     assert applied is None  # without hand-over the applied controls are the samples
     vs = pendulum_problem.clip(us[None] + eps)
     np.testing.assert_allclose(sums, jnp.einsum("hm,khm->k", weights, vs - us[None]), rtol=1e-12)
+    # equal up to rounding: XLA contracts multiply-adds differently for another block
+    # size, and these rollouts (sigma = 80 N) are chaotic, costs up to 1e21
     chunked = mppi.rollouts(pendulum_problem, replace(s, rollout_chunk=128), x0, vs)
     for a, b in zip(chunked, (costs, vs), strict=True):
         assert a.shape == b.shape
-        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-9)
     blocks = mppi.to_blocks(eps, 128)
     b_costs, b_sums, _ = mppi.block_rollouts(
         pendulum_problem, replace(s, rollout_chunk=128), x0, us, blocks, weights
     )
-    np.testing.assert_allclose(b_costs.reshape(-1)[:samples], costs, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(b_costs.reshape(-1)[:samples], costs, rtol=1e-10, atol=1e-9)
     np.testing.assert_allclose(b_sums.reshape(-1)[:samples], sums, rtol=1e-12, atol=1e-9)
 
 
@@ -506,6 +508,17 @@ def test_block_layout_round_trip():
     np.testing.assert_array_equal(mppi.to_samples(blocks, 7), a)
     assert mppi.block_shape(mppi.MPPISettings(samples=7, rollout_chunk=3)) == (3, 3)
     assert mppi.block_shape(mppi.MPPISettings(samples=7, rollout_chunk=256)) == (1, 7)
+
+
+def test_automatic_block_size_follows_the_backend(monkeypatch):
+    """``rollout_chunk`` 0 (the default): blocks of ``CPU_BLOCK`` samples on a CPU, one
+    block of all K samples on another backend."""
+    s = mppi.MPPISettings(samples=1000)
+    assert s.rollout_chunk == 0
+    assert mppi.block_shape(s) == (4, mppi.CPU_BLOCK)
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    assert mppi.block_shape(s) == (1, 1000)
+    assert mppi.block_shape(replace(s, rollout_chunk=300)) == (4, 300)
 
 
 def test_block_size_changes_only_the_speed(pendulum_problem):

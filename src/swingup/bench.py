@@ -242,6 +242,26 @@ def cache_startup(steps: int = 5) -> dict:
     return out
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo`` on Linux, where ``platform.processor()`` is
+    empty; else ``platform.processor()``), so that figures name the hardware they came
+    from."""
+    fields = {}
+    try:
+        with open("/proc/cpuinfo") as info:
+            for line in info:
+                key, _, value = line.partition(":")
+                if not key.strip():
+                    break  # the first CPU's block ends here
+                fields.setdefault(key.strip(), value.strip())
+    except OSError:
+        return platform.processor()
+    name = fields.get("model name", platform.processor())
+    if "cpu family" in fields and "model" in fields:  # a VM may hide the full name
+        name += f" (family {fields['cpu family']}, model {fields['model']})"
+    return name
+
+
 def machine_load() -> dict:
     noop = jax.jit(lambda x: x + 1)
     return {
@@ -262,7 +282,7 @@ def run_bench(
     report = {
         "machine": {
             "platform": platform.platform(),
-            "processor": platform.processor(),
+            "processor": cpu_model(),
             "cpus": os.cpu_count(),
             "jax": jax.__version__,
             "backend": jax.default_backend(),

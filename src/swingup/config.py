@@ -138,7 +138,7 @@ class MPPIConfig:
     error_limit: list[float] = field(default_factory=lambda: [math.inf] * 6)
     region_limit: list[float] = field(default_factory=lambda: [math.inf] * 6)
     model_substeps: int = 0
-    rollout_chunk: int = 256  # samples rolled out together (speed only; swingup.solvers.mppi)
+    rollout_chunk: int = 0  # samples per block, 0: 256 on a CPU, all on a GPU (speed only)
 
 
 @dataclass
@@ -295,11 +295,15 @@ def validate(config: Config) -> Config:
         "model.substeps": config.model.substeps,
         "plant.substeps": config.plant.substeps,
         "ddp.line_search_steps": config.ddp.line_search_steps,
-        "mppi.rollout_chunk": config.mppi.rollout_chunk,
     }
     for name, value in counts.items():
         if value < 1:
             raise ConfigError(f"{name} must be a positive integer, got {value}")
+    if config.mppi.rollout_chunk < 0:
+        raise ConfigError(
+            "mppi.rollout_chunk must be 0 (chosen for the backend) or a positive integer, "
+            f"got {config.mppi.rollout_chunk}"
+        )
     if not config.cost.terminal_scale >= 0:
         raise ConfigError(f"cost.terminal_scale must be >= 0, got {config.cost.terminal_scale}")
     for name in ("model.integrator", "plant.integrator"):

@@ -140,10 +140,10 @@ class MPPIController:
         s = self.settings
         if not isinstance(s, mppi.MPPISettings):
             return  # a pytree placeholder during unflattening
-        if s.samples < 1 or s.iterations < 1 or s.rollout_chunk < 1:
+        if s.samples < 1 or s.iterations < 1 or s.rollout_chunk < 0:
             raise ConfigError(
-                "MPPI samples, iterations and rollout_chunk must be >= 1, got "
-                f"{s.samples}, {s.iterations}, {s.rollout_chunk}"
+                "MPPI samples and iterations must be >= 1 and rollout_chunk >= 0 (0: chosen "
+                f"for the backend), got {s.samples}, {s.iterations}, {s.rollout_chunk}"
             )
         for name in ("sigma", "temperature"):
             value = getattr(s, name)

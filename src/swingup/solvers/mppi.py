@@ -86,7 +86,8 @@ class MPPISettings:
 
     ``value_matrix`` (n, n) and ``lqr_gain`` (m, n) are optional arrays (None: unused);
     ``handover`` needs both.  The samples are rolled out in blocks of ``rollout_chunk``
-    (``block_shape``), one block after another; the block size changes the speed only.
+    (``block_shape``), one block after another; the block size changes the speed only,
+    and 0 picks it for the backend (``CPU_BLOCK`` samples on a CPU, all K on a GPU).
     """
 
     samples: int = field(default=100, metadata=dict(static=True))
@@ -96,7 +97,7 @@ class MPPISettings:
     handover: bool = field(default=False, metadata=dict(static=True))
     energy_shaping: bool = field(default=False, metadata=dict(static=True))
     dtype: str = field(default="float64", metadata=dict(static=True))
-    rollout_chunk: int = field(default=256, metadata=dict(static=True))
+    rollout_chunk: int = field(default=0, metadata=dict(static=True))
     sigma: float = 80.0
     temperature: float = 0.1
     noise_smoothing: float = 0.0
@@ -136,15 +137,25 @@ class Update(NamedTuple):
     effective_samples: jax.Array  # () 1 / sum w^2 (0 when no sample is finite)
 
 
+#: Samples per block on a CPU: with the whole batch at once the rollout's states (K, n)
+#: outgrow the L1 cache at K ~ 1000; blocks of 128-512 were equally fast (``block_rollouts``).
+CPU_BLOCK = 256
+
+
 def _blocks(samples: int, chunk: int) -> tuple[int, int]:
-    """(B, C): K = ``samples`` as B blocks of C = min(K, ``chunk``), the last one padded."""
+    """(B, C): K = ``samples`` as B blocks of C = min(K, ``chunk``), the last one padded;
+    ``chunk`` 0 is ``CPU_BLOCK`` when JAX's default backend is the CPU and K elsewhere
+    (on a GPU the samples are the parallelism, and blocks would run one after another)."""
+    if chunk == 0:
+        chunk = CPU_BLOCK if jax.default_backend() == "cpu" else samples
     C = min(samples, chunk)
     return -(-samples // C), C
 
 
 def block_shape(settings: MPPISettings) -> tuple[int, int]:
     """(B, C): the settings' K samples rolled out as B blocks of C = min(K,
-    ``rollout_chunk``) samples, the last block padded."""
+    ``rollout_chunk``) samples (``_blocks``: 0 picks the size for the backend), the last
+    block padded."""
     return _blocks(settings.samples, settings.rollout_chunk)
 
 
@@ -343,9 +354,9 @@ def block_rollouts(
     after another: state costs (B, C), control sums (B, C) and with ``handover`` the
     applied controls (B, H, C, m) (None without).
 
-    Blocks of C samples: with the whole batch at once the rollout's states (K, n) outgrow
-    the L1 cache at K ~ 1000, and chunks of 128-512 made MPPI K = 1024 and 4096 (H = 50,
-    float32) twice as fast on the development CPU.  Time-major blocks: each step of the
+    Blocks of C samples on a CPU: with the whole batch at once the rollout's states (K, n)
+    outgrow the L1 cache at K ~ 1000, and chunks of 128-512 made MPPI K = 1024 and 4096
+    (H = 50, float32) twice as fast on the development CPU.  Time-major blocks: each step of the
     scan reads a contiguous row of noise, where the sample layout (K, H, m) needed a
     transpose of every block, in and out (benchmarks/RESULTS.md)."""
 

@@ -54,6 +54,21 @@ def _check_positive(name: str, value) -> None:
         raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
 
 
+def _stored(*values):
+    """``values`` (arrays of one shape) computed once and stored, for several readers.
+
+    XLA:CPU emits a fused stack one component at a time, each component with its own copy
+    of everything it depends on: the three accelerations of ``ode`` each recomputed all
+    four sines and cosines and the terms of the 3x3 solve, three quarters of MPPI's
+    rollouts (``vmap`` over samples).  Stacked behind an optimization barrier, the values
+    get a kernel of their own whose output the readers load (without the barrier XLA fuses
+    the stack into its readers again).  MPPI's rollouts at K = 4096, H = 50, float32 took
+    0.74x the time on the development CPU (benchmarks/RESULTS.md, session 12); the values
+    are unchanged up to rounding (multiply-adds contracted differently)."""
+    stacked = jax.lax.optimization_barrier(jnp.stack(values))
+    return tuple(stacked[i] for i in range(len(values)))
+
+
 def _solve_sym3(a, b, c, d, e, f, r0, r1, r2):
     """Solve D y = r for the symmetric 3x3 D = [[a, b, c], [b, d, e], [c, e, f]] by its
     cofactors, y = adj(D) r / det(D).  Scalars in, scalars out: one division and a few
@@ -118,9 +133,12 @@ class CartDoublePendulum:
         return d1, d2, d3, d4, d5, d6, f1, f2
 
     @staticmethod
-    def _trig(x: jax.Array):
-        """(sin, cos) of th1, th2 and th1 - th2, the last from the difference formulas."""
-        (s1, c1), (s2, c2) = sincos(x[2]), sincos(x[4])
+    def _trig(x: jax.Array, stored: bool = False):
+        """(sin, cos) of th1, th2 and th1 - th2, the last from the difference formulas
+        (with ``stored``, those of th1 and th2 computed once, ``_stored``)."""
+        s1, c1, s2, c2 = (*sincos(x[2]), *sincos(x[4]))
+        if stored:
+            s1, c1, s2, c2 = _stored(s1, c1, s2, c2)
         return (s1, c1), (s2, c2), (s1 * c2 - c1 * s2, c1 * c2 + s1 * s2)
 
     def mass_matrix(self, x: jax.Array) -> jax.Array:
@@ -135,19 +153,20 @@ class CartDoublePendulum:
         Solves D q_dd = H u - C q_d - G in closed form (``_solve_sym3``), never an explicit
         inverse.  Written in scalars with cos(th1 - th2), sin(th1 - th2) from the angle
         difference formulas: four transcendentals per call (``sincos``, vectorised under
-        ``vmap``), and XLA fuses the whole evaluation (and its derivatives) into a handful
-        of kernels.
+        ``vmap``).  The sines and cosines, then D's entries and the right-hand side, are
+        each computed once and stored (``_stored``): the three accelerations read them.
         """
         x = jnp.asarray(x)
         force = jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,))[0]
         d1, d2, d3, d4, d5, d6, f1, f2 = self._coefficients()
         th1_d, th2_d = x[3], x[5]
-        (s1, c1), (s2, c2), (s12, c12) = self._trig(x)
+        (s1, c1), (s2, c2), (s12, c12) = self._trig(x, stored=True)
         w1, w2 = th1_d**2, th2_d**2
         r0 = force + d2 * s1 * w1 + d3 * s2 * w2  # H u - C q_d - G, row by row
         r1 = f1 * s1 - d5 * s12 * w2
         r2 = f2 * s2 + d5 * s12 * w1
-        p_dd, th1_dd, th2_dd = _solve_sym3(d1, d2 * c1, d3 * c2, d4, d5 * c12, d6, r0, r1, r2)
+        b, c, e, r0, r1, r2 = _stored(d2 * c1, d3 * c2, d5 * c12, r0, r1, r2)
+        p_dd, th1_dd, th2_dd = _solve_sym3(d1, b, c, d4, e, d6, r0, r1, r2)
         return jnp.stack([x[1], p_dd, th1_d, th1_dd, th2_d, th2_dd])
 
     def energy(self, x: jax.Array) -> jax.Array:
