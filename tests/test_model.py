@@ -180,6 +180,26 @@ def test_scalar_and_vector_control_agree(model, rng):
         np.testing.assert_array_equal(model.ode(x, 2.5), model.ode(x, jnp.asarray(2.5)))
 
 
+def test_batched_ode_stores_shared_terms_and_agrees(model, rng):
+    """Under ``vmap`` the ODE stores its sines, cosines and solve terms once (an
+    optimization barrier in the program) and unbatched it does not; values, Jacobians and
+    Hessians agree with the unbatched evaluation to rounding."""
+    xs = jnp.asarray(random_states(rng, 8))
+    us = jnp.linspace(-5.0, 5.0, 8)
+    batched = jax.vmap(model.ode)
+    assert "optimization_barrier" in str(jax.make_jaxpr(batched)(xs, us))
+    assert "optimization_barrier" not in str(jax.make_jaxpr(model.ode)(xs[0], us[0]))
+    one = [model.ode(x, u) for x, u in zip(xs, us, strict=True)]
+    np.testing.assert_allclose(batched(xs, us), jnp.stack(one), rtol=1e-13, atol=1e-12)
+    jac = jax.vmap(jax.jacfwd(model.ode))(xs, us)
+    for x, u, j in zip(xs, us, jac, strict=True):
+        np.testing.assert_allclose(j, jax.jacrev(model.ode)(x, u), rtol=1e-12, atol=1e-11)
+    hess = jax.vmap(jax.hessian(lambda x, u: model.ode(x, u)[3]))(xs, us)
+    np.testing.assert_allclose(
+        hess[2], jax.hessian(lambda x: model.ode(x, us[2])[3])(xs[2]), rtol=1e-11, atol=1e-10
+    )
+
+
 @pytest.mark.parametrize("name", ["m0", "m1", "m2", "L1", "L2", "g"])
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])
 def test_invalid_parameter_raises_config_error_naming_it(name, bad):

@@ -35,6 +35,7 @@ from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
+from jax.custom_batching import custom_vmap
 
 from swingup.errors import ConfigError
 from swingup.systems.trig import sincos
@@ -55,18 +56,43 @@ def _check_positive(name: str, value) -> None:
 
 
 def _stored(*values):
-    """``values`` (arrays of one shape) computed once and stored, for several readers.
+    """``values`` (arrays of one shape), computed once and stored for several readers
+    when batched (``vmap``); unchanged otherwise, and derivatives pass through unstored.
 
     XLA:CPU emits a fused stack one component at a time, each component with its own copy
     of everything it depends on: the three accelerations of ``ode`` each recomputed all
-    four sines and cosines and the terms of the 3x3 solve, three quarters of MPPI's
-    rollouts (``vmap`` over samples).  Stacked behind an optimization barrier, the values
-    get a kernel of their own whose output the readers load (without the barrier XLA fuses
-    the stack into its readers again).  MPPI's rollouts at K = 4096, H = 50, float32 took
-    0.74x the time on the development CPU (benchmarks/RESULTS.md, session 12); the values
-    are unchanged up to rounding (multiply-adds contracted differently)."""
-    stacked = jax.lax.optimization_barrier(jnp.stack(values))
-    return tuple(stacked[i] for i in range(len(values)))
+    four sines and cosines and the terms of the 3x3 solve, three quarters of the time of
+    MPPI's rollouts (``vmap`` over samples).  Stacked behind an optimization barrier, the
+    values get a kernel of their own whose output the readers load (without the barrier
+    XLA fuses the stack into its readers again).  MPPI's step at K = 4096, H = 50, float32
+    took 0.84x the time on the development CPU (its rollouts 0.74x).  Stored everywhere,
+    tangents included, iLQR's step took 0.85-0.89x too, but the compiles of iLQR and DDP
+    took 0.3-0.7 s longer, past 2 s (benchmarks/RESULTS.md, session 12).  The values are
+    unchanged up to rounding (multiply-adds contracted differently)."""
+    return _store(values)
+
+
+@jax.custom_jvp
+@custom_vmap
+def _store(values):
+    return values
+
+
+@_store.def_vmap
+def _store_batched(axis_size, in_batched, values):
+    (batched,) = in_batched
+    whole = [
+        v if b else jnp.broadcast_to(v, (axis_size, *jnp.shape(v)))
+        for v, b in zip(values, batched, strict=True)
+    ]
+    stacked = jax.lax.optimization_barrier(jnp.stack(whole))
+    return tuple(stacked[i] for i in range(len(values))), tuple(True for _ in values)
+
+
+@_store.defjvp
+def _store_jvp(primals, tangents):
+    (values,), (dvalues,) = primals, tangents
+    return _store(values), dvalues
 
 
 def _solve_sym3(a, b, c, d, e, f, r0, r1, r2):
