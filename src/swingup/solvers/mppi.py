@@ -47,10 +47,11 @@ Options beyond the paper, all off by default (the ``paper`` preset is the paper'
   ``energy`` (``problem.dynamics.system.energy``): guidance towards the target's energy
   for horizons too short to see the top from the bottom (zero to 4th order at the target).
 
-Layout: ``solve`` keeps the K samples in blocks of C = min(K, ``rollout_chunk``), time-major
-inside a block, (B, H, C, m) with sample k = b C + c (``block_noise``, ``block_rollouts``,
-``block_update``); ``sample_noise``, ``rollouts`` and ``update`` take and give the sample
-layout (K, H, m) (``to_samples``, ``to_blocks``).
+Layout: ``solve`` keeps the K samples in blocks of C = min(K, ``rollout_chunk``) (0, the
+default: 256 on a CPU, all K on a GPU), time-major inside a block, (B, H, C, m) with
+sample k = b C + c (``block_noise``, ``block_rollouts``, ``block_update``);
+``sample_noise``, ``rollouts`` and ``update`` take and give the sample layout (K, H, m)
+(``to_samples``, ``to_blocks``).
 
 Every weight, sigma, lambda and matrix is traced data (changing them never recompiles);
 only the sample count, the number of iterations and the boolean switches are static.
