@@ -200,6 +200,17 @@ def test_batched_ode_stores_shared_terms_and_agrees(model, rng):
     )
 
 
+def test_batched_ode_with_mixed_dtypes_keeps_each_dtype():
+    """A float32 state with one float64 parameter: the stored terms keep their dtypes, so
+    the batched Jacobian works and matches the unbatched one."""
+    model = CartDoublePendulum(L1=jnp.float64(0.5))
+    xs, us = jnp.full((2, 6), 0.3, jnp.float32), jnp.ones(2, jnp.float32)
+    jac = jax.vmap(jax.jacfwd(model.ode))(xs, us)
+    one = jax.jacfwd(model.ode)(xs[0], us[0])
+    assert jac.dtype == one.dtype
+    np.testing.assert_allclose(jac[0], one, rtol=1e-6, atol=1e-6)
+
+
 @pytest.mark.parametrize("name", ["m0", "m1", "m2", "L1", "L2", "g"])
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])
 def test_invalid_parameter_raises_config_error_naming_it(name, bad):

@@ -130,6 +130,20 @@ def test_a_different_sweep_in_the_same_folder_is_refused(tmp_path):
         run_sweep(_spec(), out)
 
 
+def test_a_folder_differing_in_a_speed_only_setting_resumes(tmp_path):
+    """Folders started before MPPI's block size became automatic hold rollout_chunk 256;
+    the block size changes the speed only, so they resume."""
+    spec = _spec(factors={"mismatch": [0.0]}, episodes=1, chunk_size=1)
+    old = spec.to_dict()
+    old["base"]["mppi"]["rollout_chunk"] = 256
+    out = tmp_path / "s"
+    out.mkdir()
+    (out / "spec.json").write_text(json.dumps(old))
+    summary = run_sweep(spec, out)
+    assert json.loads((out / "spec.json").read_text()) == old  # kept as it was
+    assert len(_rows(out / "episodes.csv")) == 1 and summary
+
+
 def test_cli_sweep_prints_the_summary_table(tmp_path, monkeypatch):
     monkeypatch.setenv("SWINGUP_CACHE_DIR", "")
     args = ["sweep", "--preset", "paper", "-c", "ilqr", "--episodes", "2", "--chunk-size", "2"]

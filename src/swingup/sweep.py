@@ -349,6 +349,20 @@ def check_spec(spec: SweepSpec) -> SweepSpec:
     return spec
 
 
+#: Settings of the base config that change the speed only (up to rounding), ignored when
+#: a sweep folder is resumed: MPPI's block size (its default became 0, "chosen for the
+#: backend", in session 12; folders started before hold 256).
+SPEED_ONLY = (("mppi", "rollout_chunk"),)
+
+
+def _without_speed_settings(spec: dict) -> dict:
+    """A spec dict (``SweepSpec.to_dict``, as JSON) without the ``SPEED_ONLY`` settings."""
+    spec = json.loads(json.dumps(spec))
+    for section, key in SPEED_ONLY:
+        spec.get("base", {}).get(section, {}).pop(key, None)
+    return spec
+
+
 def run_sweep(
     spec: SweepSpec,
     out: str | os.PathLike,
@@ -366,7 +380,9 @@ def run_sweep(
     spec_path = out / "spec.json"
     if spec_path.exists():
         old = json.loads(spec_path.read_text())
-        if old != json.loads(json.dumps(spec.to_dict())):
+        if _without_speed_settings(old) != _without_speed_settings(
+            json.loads(json.dumps(spec.to_dict()))
+        ):
             raise ConfigError(
                 f"{str(out)!r} holds a different sweep (spec.json differs); "
                 "use a new --out folder to start another sweep"

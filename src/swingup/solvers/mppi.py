@@ -145,8 +145,10 @@ CPU_BLOCK = 256
 
 def _blocks(samples: int, chunk: int) -> tuple[int, int]:
     """(B, C): K = ``samples`` as B blocks of C = min(K, ``chunk``), the last one padded;
-    ``chunk`` 0 is ``CPU_BLOCK`` when JAX's default backend is the CPU and K elsewhere
-    (on a GPU the samples are the parallelism, and blocks would run one after another)."""
+    ``chunk`` 0 is ``CPU_BLOCK`` when JAX's default backend (``jax.default_backend()``
+    when the solver is traced, not the device a ``jax.default_device`` context picks) is
+    the CPU, and K elsewhere (on a GPU the samples are the parallelism, and blocks would
+    run one after another)."""
     if chunk == 0:
         chunk = CPU_BLOCK if jax.default_backend() == "cpu" else samples
     C = min(samples, chunk)

@@ -56,8 +56,9 @@ def _check_positive(name: str, value) -> None:
 
 
 def _stored(*values):
-    """``values`` (arrays of one shape), computed once and stored for several readers
-    when batched (``vmap``); unchanged otherwise, and derivatives pass through unstored.
+    """``values`` (arrays of one shape, each keeping its dtype), computed once and stored
+    for several readers when batched (``vmap``); unchanged otherwise, and derivatives pass
+    through unstored.
 
     XLA:CPU emits a fused stack one component at a time, each component with its own copy
     of everything it depends on: the three accelerations of ``ode`` each recomputed all
@@ -85,8 +86,11 @@ def _store_batched(axis_size, in_batched, values):
         v if b else jnp.broadcast_to(v, (axis_size, *jnp.shape(v)))
         for v, b in zip(values, batched, strict=True)
     ]
-    stacked = jax.lax.optimization_barrier(jnp.stack(whole))
-    return tuple(stacked[i] for i in range(len(values))), tuple(True for _ in values)
+    # one dtype for the stack, each value back in its own (a float32 state with a float64
+    # parameter mixes them, and a widened value would no longer match its tangent)
+    stacked = jax.lax.optimization_barrier(jnp.stack(whole).astype(jnp.result_type(*values)))
+    stored = tuple(stacked[i].astype(jnp.result_type(v)) for i, v in enumerate(values))
+    return stored, tuple(True for _ in values)
 
 
 @_store.defjvp
@@ -179,8 +183,9 @@ class CartDoublePendulum:
         Solves D q_dd = H u - C q_d - G in closed form (``_solve_sym3``), never an explicit
         inverse.  Written in scalars with cos(th1 - th2), sin(th1 - th2) from the angle
         difference formulas: four transcendentals per call (``sincos``, vectorised under
-        ``vmap``).  The sines and cosines, then D's entries and the right-hand side, are
-        each computed once and stored (``_stored``): the three accelerations read them.
+        ``vmap``).  Under ``vmap`` the sines and cosines, then D's off-diagonal entries and
+        the right-hand side, are computed once and stored (``_stored``), and the three
+        accelerations read them.
         """
         x = jnp.asarray(x)
         force = jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,))[0]
