@@ -356,7 +356,8 @@ SPEED_ONLY = (("mppi", "rollout_chunk"),)
 
 
 def _without_speed_settings(spec: dict) -> dict:
-    """A spec dict (``SweepSpec.to_dict``, as JSON) without the ``SPEED_ONLY`` settings."""
+    """A spec dict (``SweepSpec.to_dict``), as it reads back from JSON, without the
+    ``SPEED_ONLY`` settings."""
     spec = json.loads(json.dumps(spec))
     for section, key in SPEED_ONLY:
         spec.get("base", {}).get(section, {}).pop(key, None)
@@ -380,9 +381,7 @@ def run_sweep(
     spec_path = out / "spec.json"
     if spec_path.exists():
         old = json.loads(spec_path.read_text())
-        if _without_speed_settings(old) != _without_speed_settings(
-            json.loads(json.dumps(spec.to_dict()))
-        ):
+        if _without_speed_settings(old) != _without_speed_settings(spec.to_dict()):
             raise ConfigError(
                 f"{str(out)!r} holds a different sweep (spec.json differs); "
                 "use a new --out folder to start another sweep"
