@@ -182,13 +182,15 @@ def test_scalar_and_vector_control_agree(model, rng):
 
 def test_batched_ode_stores_shared_terms_and_agrees(model, rng):
     """Under ``vmap`` the ODE stores its sines, cosines and solve terms once (an
-    optimization barrier in the program) and unbatched it does not; values, Jacobians and
-    Hessians agree with the unbatched evaluation to rounding."""
+    optimization barrier in the program); unbatched or differentiated it does not; values,
+    Jacobians and Hessians agree with the unbatched evaluation to rounding."""
     xs = jnp.asarray(random_states(rng, 8))
     us = jnp.linspace(-5.0, 5.0, 8)
     batched = jax.vmap(model.ode)
     assert "optimization_barrier" in str(jax.make_jaxpr(batched)(xs, us))
     assert "optimization_barrier" not in str(jax.make_jaxpr(model.ode)(xs[0], us[0]))
+    differentiated = jax.make_jaxpr(jax.vmap(jax.jacfwd(model.ode)))(xs, us)
+    assert "optimization_barrier" not in str(differentiated)
     one = [model.ode(x, u) for x, u in zip(xs, us, strict=True)]
     np.testing.assert_allclose(batched(xs, us), jnp.stack(one), rtol=1e-13, atol=1e-12)
     jac = jax.vmap(jax.jacfwd(model.ode))(xs, us)

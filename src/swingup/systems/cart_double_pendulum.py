@@ -57,8 +57,8 @@ def _check_positive(name: str, value) -> None:
 
 def _stored(*values):
     """``values`` (arrays of one shape, each keeping its dtype), computed once and stored
-    for several readers when batched (``vmap``); unchanged otherwise, and derivatives pass
-    through unstored.
+    for several readers when batched (``vmap``) and not differentiated; unchanged
+    otherwise.
 
     XLA:CPU emits a fused stack one component at a time, each component with its own copy
     of everything it depends on: the three accelerations of ``ode`` each recomputed all
@@ -66,10 +66,12 @@ def _stored(*values):
     MPPI's rollouts (``vmap`` over samples).  Stacked behind an optimization barrier, the
     values get a kernel of their own whose output the readers load (without the barrier
     XLA fuses the stack into its readers again).  MPPI's step at K = 4096, H = 50, float32
-    took 0.84x the time on the development CPU (its rollouts 0.74x).  Stored everywhere,
-    tangents included, iLQR's step took 0.85-0.89x too, but the compiles of iLQR and DDP
-    took 0.3-0.7 s longer, past 2 s (benchmarks/RESULTS.md, session 12).  The values are
-    unchanged up to rounding (multiply-adds contracted differently)."""
+    took 0.84x the time on the development CPU (its rollouts 0.74x).  Under
+    differentiation nothing is stored: with the primal values stored there, the `default`
+    preset's DDP step (its batched tensor) took 1.3-1.9x as long, and with the tangents
+    stored too, iLQR's and DDP's compiles took 0.3-0.7 s longer, past 2 s
+    (benchmarks/RESULTS.md, session 12).  The values are unchanged up to rounding
+    (multiply-adds contracted differently)."""
     return _store(values)
 
 
@@ -96,7 +98,7 @@ def _store_batched(axis_size, in_batched, values):
 @_store.defjvp
 def _store_jvp(primals, tangents):
     (values,), (dvalues,) = primals, tangents
-    return _store(values), dvalues
+    return values, dvalues  # nothing stored under differentiation (``_stored``)
 
 
 def _solve_sym3(a, b, c, d, e, f, r0, r1, r2):
