@@ -88,9 +88,9 @@ def _store_batched(axis_size, in_batched, values):
         v if b else jnp.broadcast_to(v, (axis_size, *jnp.shape(v)))
         for v, b in zip(values, batched, strict=True)
     ]
-    # one dtype for the stack, each value back in its own (a float32 state with a float64
-    # parameter mixes them, and a widened value would no longer match its tangent)
-    stacked = jax.lax.optimization_barrier(jnp.stack(whole).astype(jnp.result_type(*values)))
+    # the stack promotes to one dtype; each value goes back to its own (a float32 state
+    # with a float64 parameter mixes them, and storing must not widen a value)
+    stacked = jax.lax.optimization_barrier(jnp.stack(whole))
     stored = tuple(stacked[i].astype(jnp.result_type(v)) for i, v in enumerate(values))
     return stored, tuple(True for _ in values)
 
