@@ -619,3 +619,30 @@ def test_noise_is_standard_normal_scaled_and_filtered():
     # AR(1) with rho = 0.9: the lag-1 estimate's standard error is ~0.01 here
     lag1 = np.mean(eps[:, 1:, 0] * eps[:, :-1, 0])
     assert lag1 == pytest.approx(0.9, abs=0.03) and eps.std() == pytest.approx(1.0, abs=0.03)
+
+
+def test_blocks_drawn_and_weighed_in_parts_are_the_whole_update(pendulum_problem):
+    """``sample_blocks`` of block ranges (the first one traced, as on the threads of
+    ``swingup.control.threaded``) draws the same numbers as the whole draw, with
+    ``keep_nominal`` only in block 0, and ``weigh`` of the parts is ``block_update``."""
+    s = mppi.MPPISettings(samples=600, rollout_chunk=128, keep_nominal=True, sigma=8.0)
+    x0, us, key = jnp.asarray(HANGING), jnp.full((10, 1), 5.0), jax.random.key(4)
+    sigma = jnp.array([8.0])
+    whole = jax.jit(lambda: mppi.sample_blocks(pendulum_problem, s, x0, us, key, sigma))()
+    assert whole.eps.shape == (5, 10, 128, 1)
+    part = jax.jit(
+        lambda first: mppi.sample_blocks(pendulum_problem, s, x0, us, key, sigma, first, 3)
+    )
+    parts = [part(np.uint32(0)), part(np.uint32(3))]  # the second one: a padding block
+    drawn = jnp.concatenate([p.eps for p in parts])
+    np.testing.assert_allclose(drawn[:5], whole.eps, rtol=1e-14, atol=1e-13)
+    np.testing.assert_array_equal(whole.eps[0, :, 0], 0.0)
+    assert np.all(np.asarray(parts[1].eps[0, :, 0]) != 0.0)
+    np.testing.assert_array_equal(
+        jnp.concatenate([p.state_costs for p in parts])[:5], whole.state_costs
+    )
+    reference = mppi.block_update(pendulum_problem, x0, us, whole.eps, sigma, s, 600)
+    split = mppi.weigh(pendulum_problem, us, s, 600, parts)
+    np.testing.assert_allclose(split.us, reference.us, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(split.weights[:5], reference.weights, rtol=1e-9, atol=1e-15)
+    np.testing.assert_array_equal(split.weights[5:], 0.0)

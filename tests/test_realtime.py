@@ -77,7 +77,7 @@ def test_compiled_step_is_a_couple_of_kernels_so_it_runs_on_the_calling_thread()
     the paper-size step must stay below that (one kernel plus copies)."""
     config, ctrl, _ = _paper("ilqr")
     step = CompiledStep(ctrl, jnp.asarray(config.x0), jax.random.key(0))
-    text = step._step.as_text()
+    text = step._program.executable.as_text()
     entry = text[text.index("ENTRY") :].splitlines()[1:]
     skip = ("parameter(", "constant(", "get-tuple-element(", "tuple(", "bitcast(")
     kernels = [line for line in entry if " = " in line and not any(s in line for s in skip)]
@@ -166,6 +166,6 @@ def test_a_second_episode_of_the_same_controller_reuses_the_compiled_step():
     other = CompiledStep(
         build_controller(apply_overrides(config, {"cost.R": 2.0})), x0, jax.random.key(0)
     )
-    assert again.from_cache and again._step is first._step
+    assert again.from_cache and again._program is first._program
     assert again.compile_time == first.compile_time > 0
     assert not other.from_cache  # other weights are other constants: compiled anew

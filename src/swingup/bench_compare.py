@@ -273,9 +273,9 @@ def replay(controller, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     from the cache and cost swingup 20-60 us per step, benchmarks/RESULTS.md).  Started
     from x0 = ``X0`` and key 0 like the closed loop, it repeats its solves exactly (same
     states, same warm starts and keys); the step program comes from the compile cache."""
-    from swingup.control.realtime import CompiledStep
+    from swingup.control.realtime import compile_step
 
-    step = CompiledStep(controller, jnp.asarray(X0), jax.random.key(0))
+    step = compile_step(controller, jnp.asarray(X0), jax.random.key(0))
     times, controls = [], []
     for x in states:
         t0 = time.perf_counter()

@@ -139,6 +139,7 @@ class MPPIConfig:
     region_limit: list[float] = field(default_factory=lambda: [math.inf] * 6)
     model_substeps: int = 0
     rollout_chunk: int = 0  # samples per block, 0: 256 on a CPU, all on a GPU (speed only)
+    threads: int = 1  # host threads for the blocks in the real-time step (speed only)
 
 
 @dataclass
@@ -295,6 +296,7 @@ def validate(config: Config) -> Config:
         "model.substeps": config.model.substeps,
         "plant.substeps": config.plant.substeps,
         "ddp.line_search_steps": config.ddp.line_search_steps,
+        "mppi.threads": config.mppi.threads,
     }
     for name, value in counts.items():
         if value < 1:

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swingup.control.mpc import StepInfo
-from swingup.control.realtime import CompiledStep
+from swingup.control.realtime import compile_step
 from swingup.plant import Plant
 from swingup.problem import check_state
 
@@ -138,7 +138,7 @@ def simulate_timed(
     on_step: Callable[[int], None] | None = None,
 ) -> ClosedLoop:
     """Run the episode step by step from Python, timing each call of the controller step
-    compiled for real-time use (``swingup.control.realtime.CompiledStep``: the call from
+    compiled for real-time use (``swingup.control.realtime.compile_step``: the call from
     the state in to the control out, as a control loop would see it).
 
     Same closed loop as ``simulate`` (same keys, so the same trajectory for a JAX plant).
@@ -147,7 +147,7 @@ def simulate_timed(
     """
     plant = as_plant(plant)
     x = check_state(x0, plant.state_dim)
-    step = CompiledStep(controller, x, key)
+    step = compile_step(controller, x, key)
     if is_jax_pytree(plant):
         observe, force, advance = jax.jit(_observe), jax.jit(_force), jax.jit(_dynamics_step)
     else:  # opaque simulator: run the (tiny) disturbance ops eagerly, the dynamics as given

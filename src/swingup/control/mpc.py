@@ -131,15 +131,23 @@ class DDPController:
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class MPPIController:
-    """MPPI inside receding-horizon MPC, nominal plan shifted between steps."""
+    """MPPI inside receding-horizon MPC, nominal plan shifted between steps.
+
+    ``threads`` > 1 spreads the blocks of samples over that many host threads in the
+    real-time step (``swingup.control.threaded``, through ``realtime.compile_step``); the
+    numbers are the same as with one.  ``step`` itself is one program, as in ``simulate``.
+    """
 
     problem: Problem
     settings: mppi.MPPISettings = mppi.MPPISettings()
+    threads: int = field(default=1, metadata=dict(static=True))
 
     def __post_init__(self) -> None:
         s = self.settings
         if not isinstance(s, mppi.MPPISettings):
             return  # a pytree placeholder during unflattening
+        if not (isinstance(self.threads, int) and self.threads >= 1):
+            raise ConfigError(f"MPPI threads must be an integer >= 1, got {self.threads!r}")
         if s.samples < 1 or s.iterations < 1 or s.rollout_chunk < 0:
             raise ConfigError(
                 "MPPI samples and iterations must be >= 1 and rollout_chunk >= 0 (0: chosen "
@@ -161,7 +169,11 @@ class MPPIController:
 
     def step(self, x: jax.Array, state: PlanState):
         key, sub = jax.random.split(state.key)
-        res = mppi.solve(self.problem, x, state.us, sub, self.settings)
+        return self.conclude(state, key, mppi.solve(self.problem, x, state.us, sub, self.settings))
+
+    def conclude(self, state: PlanState, key: jax.Array, res: mppi.MPPIResult):
+        """``(u, next state, info)`` of the step whose solve gave ``res`` (float64), ``key``
+        the state's next PRNG key."""
         ok = res.status != Status.DIVERGED
         u, new, fallback = _next_state(
             state, ok, res.us, res.xs, state.K, key, state.regularization

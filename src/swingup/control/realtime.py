@@ -46,6 +46,7 @@ import os
 import re
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import jax
@@ -148,6 +149,17 @@ def run_once(fn, *args):
     return jax.lax.while_loop(lambda c: c[0] < 1, body, (start, *args))[-1]
 
 
+def in_one_loop(fn):
+    """``fn`` evaluated by ``run_once``, its carry zeros of the result's structure: a
+    program small enough becomes a single kernel instead of one kernel per operation."""
+
+    def wrapped(*args):
+        zeros = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(fn, *args))
+        return run_once(lambda *a: fn(*a[:-1]), *args, zeros)
+
+    return wrapped
+
+
 #: Compiled steps kept (least recently used dropped first).
 MAX_CACHED = 16
 _programs: OrderedDict = OrderedDict()
@@ -162,47 +174,85 @@ class _Program(NamedTuple):
     compile_time: float  # seconds: tracing, lowering and XLA compilation
 
 
-def _program(controller, x0, state) -> tuple[_Program, bool]:
-    """(``controller``'s compiled step, whether it came from the cache), cached by the
-    controller's layout and values, the layout of its state and the state's shape.
-
-    ``controller.step`` is traced once: its jaxpr gives the shapes of (u, info), which
-    fix the carry's layout, and the compiled program evaluates that same jaxpr (the
-    `default` preset's DDP step takes 1.6-2 s to trace)."""
+def program_key(controller, x0, state) -> tuple:
+    """What a compiled step depends on: the controller's layout *and* values, the layout
+    of its state and the state's shape."""
     layout = Packing(controller)
-    key = (layout, Packing(state), x0.shape, x0.dtype, layout.pack_host(controller).tobytes())
+    return (layout, Packing(state), x0.shape, x0.dtype, layout.pack_host(controller).tobytes())
+
+
+def cached(key: tuple, build: Callable[[], Any]) -> tuple[Any, bool]:
+    """(``build()``, False) the first time for ``key``, then (the same value, True); the
+    least recently used of more than ``MAX_CACHED`` values is dropped."""
     if key in _programs:
         _programs.move_to_end(key)
         return _programs[key], True
-
-    t0 = time.perf_counter()
-    # traced on plain (not weakly typed) arrays, as the carry will unpack them
-    abstract = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype), (x0, state))
-    traced, (u, new_state, info) = jax.make_jaxpr(controller.step, return_shape=True)(*abstract)
-    out_tree = jax.tree.structure((u, new_state, info))
-    step_of = jax.extend.core.jaxpr_as_fun(traced)
-    carry = Packing((u, info, state))
-
-    def step(x, vector):
-        def once(x, vector):
-            _, _, s = carry.unpack(vector)
-            control, s, step_info = jax.tree.unflatten(out_tree, step_of(*jax.tree.leaves((x, s))))
-            return carry.pack((control, step_info, s))
-
-        return run_once(once, x, vector)
-
-    jitted = jax.jit(step, donate_argnums=1, compiler_options=compiler_options(controller))
-    vector = jax.ShapeDtypeStruct((carry.size,), jnp.float64)
-    executable = jitted.lower(abstract[0], vector).compile()
-    _programs[key] = _Program(executable, carry, (u, info), time.perf_counter() - t0)
+    _programs[key] = build()
     while len(_programs) > MAX_CACHED:
         _programs.popitem(last=False)
     return _programs[key], False
 
 
+def _program(controller, x0, state) -> tuple[_Program, bool]:
+    """(``controller``'s compiled step, whether it came from the cache) (``cached`` by
+    ``program_key``).
+
+    ``controller.step`` is traced once: its jaxpr gives the shapes of (u, info), which
+    fix the carry's layout, and the compiled program evaluates that same jaxpr (the
+    `default` preset's DDP step takes 1.6-2 s to trace)."""
+
+    def build() -> _Program:
+        t0 = time.perf_counter()
+        # traced on plain (not weakly typed) arrays, as the carry will unpack them
+        abstract = jax.tree.map(lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype), (x0, state))
+        traced, (u, new_state, info) = jax.make_jaxpr(controller.step, return_shape=True)(*abstract)
+        out_tree = jax.tree.structure((u, new_state, info))
+        step_of = jax.extend.core.jaxpr_as_fun(traced)
+        carry = Packing((u, info, state))
+
+        def step(x, vector):
+            def once(x, vector):
+                _, _, s = carry.unpack(vector)
+                leaves = step_of(*jax.tree.leaves((x, s)))
+                control, s, step_info = jax.tree.unflatten(out_tree, leaves)
+                return carry.pack((control, step_info, s))
+
+            return run_once(once, x, vector)
+
+        jitted = jax.jit(step, donate_argnums=1, compiler_options=compiler_options(controller))
+        vector = jax.ShapeDtypeStruct((carry.size,), jnp.float64)
+        executable = jitted.lower(abstract[0], vector).compile()
+        return _Program(executable, carry, (u, info), time.perf_counter() - t0)
+
+    return cached(program_key(controller, x0, state), build)
+
+
 @jax.jit
-def _init(controller, x0, key):
+def init_state(controller, x0, key):
+    """``controller.init(x0, key)``, compiled."""
     return controller.init(x0, key)
+
+
+def checked_state(x, dim: int, name: str = "state"):
+    """``x`` as a float64 array of shape (``dim``,) (a float64 JAX array as it is), or a
+    ``ConfigError`` that names ``name``."""
+    if not (isinstance(x, jax.Array) and x.dtype == jnp.float64):
+        x = np.asarray(x, dtype=float)
+    if x.shape != (dim,):
+        raise ConfigError(f"{name} must have shape ({dim},), got {x.shape}")
+    return x
+
+
+def compile_step(controller: Any, x0: jax.Array, key: jax.Array):
+    """``controller``'s step for a real-time loop: a ``ThreadedMPPIStep`` for an MPPI
+    controller with ``threads`` > 1 whose samples make more than one block
+    (``swingup.control.threaded``), else a ``CompiledStep``."""
+    from swingup.control.mpc import MPPIController
+    from swingup.control.threaded import ThreadedMPPIStep, parts_of
+
+    if isinstance(controller, MPPIController) and parts_of(controller)[0] > 1:
+        return ThreadedMPPIStep(controller, x0, key)
+    return CompiledStep(controller, x0, key)
 
 
 class CompiledStep:
@@ -219,11 +269,10 @@ class CompiledStep:
         x0 = jnp.asarray(x0, dtype=float)
         problem = getattr(controller, "problem", None)
         self.state_dim = x0.shape[0] if problem is None else problem.state_dim
-        if x0.shape != (self.state_dim,):
-            raise ConfigError(f"x0 must have shape ({self.state_dim},), got {x0.shape}")
-        state = _init(controller, x0, key)
-        program, self.from_cache = _program(controller, x0, state)
-        self._step, self._carry = program.executable, program.carry
+        x0 = checked_state(x0, self.state_dim, "x0")
+        state = init_state(controller, x0, key)
+        program, self.from_cache = self._compile(controller, x0, state)
+        self._program, self._carry = program, program.carry
         self.compile_time = program.compile_time
         zeros = jax.tree.map(lambda s: np.zeros(s.shape, s.dtype), program.outputs)
         self._host = Packing(zeros)
@@ -232,12 +281,17 @@ class CompiledStep:
         u_leaves = jax.tree.leaves(zeros[0])
         self._u = u_leaves[0] if len(u_leaves) == 1 else None  # the usual (m,) array
 
+    def _compile(self, controller: Any, x0: jax.Array, state: Any) -> tuple[Any, bool]:
+        """(the program, whether it came from the cache): what ``_advance`` runs, with
+        ``carry``, ``outputs`` and ``compile_time`` as in ``_Program``."""
+        return _program(controller, x0, state)
+
+    def _advance(self, x, vector: jax.Array) -> jax.Array:
+        """The carry vector after the step from ``x`` (``vector`` donated)."""
+        return self._program.executable(x, vector)
+
     def __call__(self, x) -> np.ndarray:
-        if not (isinstance(x, jax.Array) and x.dtype == jnp.float64):
-            x = np.asarray(x, dtype=float)
-        if x.shape != (self.state_dim,):
-            raise ConfigError(f"state must have shape ({self.state_dim},), got {x.shape}")
-        self._vector = self._step(x, self._vector)
+        self._vector = self._advance(checked_state(x, self.state_dim), self._vector)
         # the head, copied out of a view that is gone before the next call donates it
         self._last = np.asarray(self._vector)[: self._host.size].copy()
         if self._u is not None:  # one array, packed first: slice it (no unflatten)

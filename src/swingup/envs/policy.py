@@ -9,7 +9,7 @@
 
 The first call after construction or ``reset()`` initialises the controller at that
 observation (``controller.init(x, key)``); every call runs one receding-horizon step
-(``controller.step``, compiled once as ``swingup.control.realtime.CompiledStep``) and keeps
+(``controller.step``, compiled once by ``swingup.control.realtime.compile_step``) and keeps
 the controller state (the warm-started plan) for the next.  ``info`` holds the last step's
 diagnostics (``swingup.control.StepInfo``), ``state`` the controller state.
 The observation must be the state (the environment's default, or ``info["state"]``).
@@ -22,7 +22,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from swingup.control.realtime import CompiledStep
+from swingup.control.realtime import CompiledStep, compile_step
 
 
 class ControllerPolicy:
@@ -50,5 +50,5 @@ class ControllerPolicy:
     def __call__(self, observation) -> np.ndarray:
         x = np.asarray(observation, dtype=float)
         if self._step is None:
-            self._step = CompiledStep(self.controller, x, jax.random.key(self.seed))
+            self._step = compile_step(self.controller, x, jax.random.key(self.seed))
         return self._step(x)

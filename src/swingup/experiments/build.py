@@ -152,7 +152,12 @@ def build_controller(config: Config) -> DDPController | MPPIController:
             error_limit=error_limit,
             region_limit=region_limit,
         )
-        return _observed(config, MPPIController(problem, settings))
+        if s.threads > 1 and _has_observer(config):
+            raise ConfigError(
+                "mppi.threads > 1 runs only without a state observer (observer_noise 0 and "
+                "observer_gain 1): the observed controller's step is one program"
+            )
+        return _observed(config, MPPIController(problem, settings, threads=s.threads))
     settings = ddp_settings(config, second_order=config.controller == "ddp")
     return _observed(
         config,
@@ -162,9 +167,16 @@ def build_controller(config: Config) -> DDPController | MPPIController:
     )
 
 
+def _has_observer(config: Config) -> bool:
+    """Whether the controller sees the plant through a state observer (``_observed``)."""
+    return any(v > 0 for v in config.observer_noise) or config.observer_gain != 1.0
+
+
 def _observed(config: Config, controller):
     """The controller behind the state observer: an extended Kalman filter when
     ``observer_noise`` > 0, a fixed-gain one when ``observer_gain`` < 1, else none."""
+    if not _has_observer(config):
+        return controller
     if any(v > 0 for v in config.observer_noise):
         noise = jnp.asarray(config.observer_noise, dtype=float)
         process = jnp.asarray(config.observer_process_noise, dtype=float)
@@ -175,4 +187,4 @@ def _observed(config: Config, controller):
             parameters=estimated_parameters(config),
             parameter_prior=config.observer_parameter_prior,
         )
-    return controller if config.observer_gain == 1.0 else Observed(controller, config.observer_gain)
+    return Observed(controller, config.observer_gain)

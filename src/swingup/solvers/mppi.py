@@ -177,17 +177,23 @@ def to_blocks(per_sample: jax.Array, chunk: int) -> jax.Array:
     return jnp.swapaxes(padded.reshape(B, C, H, m), 1, 2)
 
 
-def _counters(samples: int, shape: tuple[int, int, int, int]) -> jax.Array:
-    """uint32 counters (B, H, C, m) of the time-major sample order: the number for sample
-    k = b C + c at time t, input j is counter (t K + k) m + j, whatever the block size (the
-    padding samples, k >= K, reuse other samples' counters; they weigh nothing)."""
+def _counters(samples: int, shape: tuple[int, int, int, int], first_block=0) -> jax.Array:
+    """uint32 counters (B, H, C, m) of the time-major sample order for the blocks
+    ``first_block`` .. ``first_block + B - 1``: the number for sample k = b C + c at time
+    t, input j is counter (t K + k) m + j, whatever the block size (the padding samples,
+    k >= K, reuse other samples' counters; they weigh nothing)."""
     b, t, c, j = (lax.broadcasted_iota(jnp.uint32, shape, d) for d in range(4))
+    if not (isinstance(first_block, int) and first_block == 0):
+        b = b + jnp.asarray(first_block, jnp.uint32)
     k = b * np.uint32(shape[2]) + c
     return (t * np.uint32(samples) + k) * np.uint32(shape[3]) + j
 
 
-def _smoothed_normal(key: jax.Array, samples: int, shape: tuple[int, int, int, int], dtype, beta):
-    """Standard normal (B, H, C, m) for ``key`` (``threefry.normal_at`` of ``_counters``),
+def _smoothed_normal(
+    key: jax.Array, samples: int, shape: tuple[int, int, int, int], dtype, beta, first_block=0
+):
+    """Standard normal (B, H, C, m) for ``key`` (``threefry.normal_at`` of ``_counters``
+    from ``first_block`` on),
     low-pass filtered in time (axis 1) by ``beta``:
     e_0 = w_0, e_t = beta e_(t-1) + sqrt(1 - beta^2) w_t.  The filter runs only where
     ``beta != 0`` (its scan over time cost 0.6 ms of an MPPI step at K = 4096, H = 50):
@@ -200,7 +206,8 @@ def _smoothed_normal(key: jax.Array, samples: int, shape: tuple[int, int, int, i
     H = 50 float32 0.30 against 0.12 ms (session 13)."""
     if math.prod(shape) > 2**32:
         raise ValueError(f"MPPI draws at most 2**32 numbers per key, not {math.prod(shape)}")
-    white = threefry.normal_at(threefry.key_words(key), _counters(samples, shape), dtype)
+    counters = _counters(samples, shape, first_block)
+    white = threefry.normal_at(threefry.key_words(key), counters, dtype)
 
     def filtered(white):
         def filt(prev, w):
@@ -218,12 +225,21 @@ def _smoothed_normal(key: jax.Array, samples: int, shape: tuple[int, int, int, i
     return jax.lax.cond(beta == 0.0, lambda w: w, filtered, white)
 
 
-def block_noise(key: jax.Array, settings: MPPISettings, horizon: int, sigma) -> jax.Array:
+def block_noise(
+    key: jax.Array,
+    settings: MPPISettings,
+    horizon: int,
+    sigma,
+    first_block=0,
+    block_count: int | None = None,
+) -> jax.Array:
     """Gaussian perturbations in block layout (B, H, C, m) (``block_shape``) of standard
     deviation ``sigma`` (m,) (float32 or float64), low-pass filtered in time by
     ``noise_smoothing`` (``_smoothed_normal``).  The numbers depend on the key and K, not
     on the block size (``_counters``); the padding samples of the last block get numbers
-    too (their weight is zero).
+    too (their weight is zero).  ``first_block`` (an int or a traced integer) and
+    ``block_count`` (default: all B) draw only those blocks of the B, the same numbers
+    as in the whole draw.
 
     The draw is one vectorised loop: the written-out hash needs no temporaries.  (Drawn
     in chunks inside ``lax.map``, the loop writes each chunk into the result in place, and
@@ -233,9 +249,10 @@ def block_noise(key: jax.Array, settings: MPPISettings, horizon: int, sigma) -> 
     if sigma.ndim != 1:
         raise ValueError(f"block_noise: sigma must have shape (m,), got {sigma.shape}")
     B, C = block_shape(settings)
-    shape = (B, horizon, C, sigma.shape[0])
+    shape = (B if block_count is None else block_count, horizon, C, sigma.shape[0])
     dtype = jnp.result_type(sigma)
-    return _smoothed_normal(key, settings.samples, shape, dtype, settings.noise_smoothing) * sigma
+    beta = settings.noise_smoothing
+    return _smoothed_normal(key, settings.samples, shape, dtype, beta, first_block) * sigma
 
 
 def sample_noise(key: jax.Array, settings: MPPISettings, shape: tuple[int, int, int], sigma):
@@ -399,6 +416,18 @@ def rollouts(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: jax.Ar
     return costs.reshape(-1)[:K], to_samples(applied, K)
 
 
+class Rollouts(NamedTuple):
+    """Some blocks of one MPPI update's samples, rolled out (``sample_blocks``), in block
+    layout: the raw perturbations (b, H, C, m), the state costs and control sums (b, C)
+    (``rollout_costs``), and with ``handover`` the applied controls (b, H, C, m) (else
+    None)."""
+
+    eps: jax.Array
+    state_costs: jax.Array
+    control_sums: jax.Array
+    applied: jax.Array | None
+
+
 def block_update(
     problem: Problem,
     x0: jax.Array,
@@ -412,9 +441,17 @@ def block_update(
     layout (B, H, C, m) (the first ``samples`` of them count, the padding gets weight 0)
     of standard deviation ``sigma`` (m,).  ``weights``, ``costs`` (B, C) and ``eps`` of
     the result are in block layout too."""
-    state_costs, control_sums, applied = block_rollouts(
-        problem, settings, x0, us, eps, us / sigma**2
-    )
+    rolled = block_rollouts(problem, settings, x0, us, eps, us / sigma**2)
+    return weigh(problem, us, settings, samples, [Rollouts(eps, *rolled)])
+
+
+def weigh(problem: Problem, us: jax.Array, settings: MPPISettings, samples: int, parts) -> Update:
+    """The MPPI update of ``us`` (H, m) from the rolled-out blocks ``parts`` (a sequence
+    of ``Rollouts``, in order: together the B blocks of the draw, of which the first
+    ``samples`` samples count).  One part gives ``block_update``; several (from
+    ``sample_blocks`` of block ranges, e.g. on several threads) give the same numbers."""
+    state_costs = jnp.concatenate([p.state_costs for p in parts])
+    control_sums = jnp.concatenate([p.control_sums for p in parts])
     finite = jnp.isfinite(state_costs)
     B, C = state_costs.shape
     if B * C > samples:
@@ -437,17 +474,25 @@ def block_update(
     ess = jnp.where(any_finite, 1.0 / jnp.sum(w**2), 0.0)
 
     def weighted_sum(block):
-        """sum_c w_c eps_c over the finite samples of one block, (H, m)."""
+        """sum_c w_c eps_c over the finite samples of one block, (H, m): a product with
+        the weights, which XLA:CPU computes twice as fast as the sum of the weighted
+        perturbations (K = 4096, H = 50, float32: 0.055 against 0.108 ms)."""
         e, a, wb, fb = block
         shift = (problem.clip(us[:, None] + e) if a is None else a) - us[:, None]
-        return jnp.sum(jnp.where(fb[None, :, None], wb[None, :, None] * shift, 0.0), axis=1)
+        return jnp.einsum("hcm,c->hm", jnp.where(fb[None, :, None], shift, 0.0), wb)
 
     # block by block, from the noise again: the applied controls (without hand-over the
     # sampled ones) are never stored, and a loop reads the noise XLA stored for the
     # rollouts instead of drawing it again
-    new_us = us + jnp.sum(jax.lax.map(weighted_sum, (eps, applied, w, finite)), axis=0)
     nominal = us[None, :, None]
-    eps = (problem.clip(nominal + eps) if applied is None else applied) - nominal
+    sums, effective, first = [], [], 0
+    for p in parts:
+        rows = slice(first, first + p.state_costs.shape[0])
+        first = rows.stop
+        sums.append(jax.lax.map(weighted_sum, (p.eps, p.applied, w[rows], finite[rows])))
+        effective.append(problem.clip(nominal + p.eps) if p.applied is None else p.applied)
+    new_us = us + jnp.sum(jnp.concatenate(sums), axis=0)
+    eps = jnp.concatenate(effective) - nominal
     return Update(new_us, w, costs, eps, lam, ess)
 
 
@@ -522,53 +567,101 @@ def solve(
     if settings.dtype == "float64":
         return _solve(problem, x0, us, key, settings)
     problem, work_settings, x0, us = in_work_precision(problem, settings, x0, us)
-    return _cast_floats(_solve(problem, x0, us, key, work_settings), jnp.float64)
+    return in_float64(_solve(problem, x0, us, key, work_settings))
+
+
+def in_float64(tree):
+    """Every floating leaf of ``tree`` in float64 (a float32 solve's result)."""
+    return _cast_floats(tree, jnp.float64)
 
 
 def _solve(
     problem: Problem, x0: jax.Array, us: jax.Array, key: jax.Array, settings: MPPISettings
 ) -> MPPIResult:
     s = settings
-    if s.handover and (s.value_matrix is None or s.lqr_gain is None):
-        raise ConfigError("MPPI handover needs value_matrix and lqr_gain (see lqr_terminal)")
-    H, m = problem.horizon, problem.control_dim
-    ft = jnp.dtype(s.dtype)
-    x0 = jnp.asarray(x0, dtype=ft)
-    sigma = jnp.broadcast_to(jnp.asarray(s.sigma, dtype=ft), (m,))
-    us = jnp.asarray(us, dtype=ft).reshape(H, m)
-    us = problem.clip(jnp.where(jnp.isfinite(us), us, 0.0))
+    x0, us, sigma = prepare(problem, x0, us, s)
 
     def sampled(us):
         def one(carry, inputs):
             us, _, _ = carry
             key, i = inputs
             sigma_i = sigma * s.sigma_decay**i
-            eps = block_noise(key, s, H, sigma_i)
-            if s.keep_nominal:
-                eps = eps.at[0, :, 0].set(0.0)
-            upd = block_update(problem, x0, us, eps, sigma_i, s, s.samples)
-            new_us = jnp.where(jnp.all(jnp.isfinite(upd.us)), upd.us, us)
-            new = (new_us, upd.effective_samples, jnp.min(upd.costs))
+            new = combine(problem, s, us, [sample_blocks(problem, s, x0, us, key, sigma_i)])
             return jax.tree.map(lambda a, b: a.astype(b.dtype), new, carry), None
 
         keys = jax.random.split(key, s.iterations)
-        init = (us, jnp.asarray(s.samples, ft), jnp.asarray(jnp.inf, ft))
-        (us, ess, best), _ = jax.lax.scan(one, init, (keys, jnp.arange(s.iterations)))
-        xs, us = plan_rollout(problem, s, x0, us)
-        return xs, us, ess, best
+        init = (us, jnp.asarray(s.samples, x0.dtype), jnp.asarray(jnp.inf, x0.dtype))
+        return jax.lax.scan(one, init, (keys, jnp.arange(s.iterations)))[0]
 
     if s.handover:
 
         def handed_over(us):
-            xs, us = plan_rollout(problem, s, x0, us)
-            nan = jnp.asarray(jnp.nan, ft)
-            return xs, us, nan, nan
+            nan = jnp.asarray(jnp.nan, x0.dtype)
+            return us, nan, nan
 
         inside = in_region(problem, s, x0)
-        xs, us, ess, best = jax.lax.cond(inside, handed_over, sampled, us)
+        us, ess, best = jax.lax.cond(inside, handed_over, sampled, us)
     else:
         inside = jnp.asarray(False)
-        xs, us, ess, best = sampled(us)
-    cost = plan_cost(problem, s, xs, us)
+        us, ess, best = sampled(us)
+    return finish(problem, s, x0, us, ess, best, inside)
+
+
+# The phases of ``solve`` (``_solve``), for a step that runs them as separate programs
+# (``swingup.control.threaded``: the blocks of samples on several host threads).
+
+
+def prepare(problem: Problem, x0: jax.Array, us: jax.Array, settings: MPPISettings):
+    """``(x0, us, sigma)`` in ``settings.dtype`` as ``solve`` starts from them: ``us``
+    (H, m) with non-finite entries zeroed and projected onto the box, ``sigma`` (m,).
+    Checks the hand-over's arrays."""
+    s = settings
+    if s.handover and (s.value_matrix is None or s.lqr_gain is None):
+        raise ConfigError("MPPI handover needs value_matrix and lqr_gain (see lqr_terminal)")
+    H, m = problem.horizon, problem.control_dim
+    ft = jnp.dtype(s.dtype)
+    sigma = jnp.broadcast_to(jnp.asarray(s.sigma, dtype=ft), (m,))
+    us = jnp.asarray(us, dtype=ft).reshape(H, m)
+    us = problem.clip(jnp.where(jnp.isfinite(us), us, 0.0))
+    return jnp.asarray(x0, dtype=ft), us, sigma
+
+
+def sample_blocks(
+    problem: Problem,
+    settings: MPPISettings,
+    x0: jax.Array,
+    us: jax.Array,
+    key: jax.Array,
+    sigma: jax.Array,
+    first_block=0,
+    block_count: int | None = None,
+) -> Rollouts:
+    """The draw (``block_noise``, standard deviation ``sigma`` (m,)) and the rollouts
+    around ``us`` of ``block_count`` blocks (default: all) from ``first_block`` (an int or
+    a traced integer) of one update; with ``keep_nominal`` sample 0 has no noise."""
+    eps = block_noise(key, settings, problem.horizon, sigma, first_block, block_count)
+    if settings.keep_nominal:
+        if isinstance(first_block, int):  # a constant: no select in the program
+            eps = eps.at[0, :, 0].set(0.0) if first_block == 0 else eps
+        else:
+            eps = eps.at[0, :, 0].multiply(jnp.where(first_block == 0, 0.0, 1.0))
+    return Rollouts(eps, *block_rollouts(problem, settings, x0, us, eps, us / sigma**2))
+
+
+def combine(problem: Problem, settings: MPPISettings, us: jax.Array, parts):
+    """(updated ``us``, its ESS, the lowest sample cost) from all blocks of one update,
+    rolled out as ``parts`` (``weigh``); a non-finite update keeps ``us``."""
+    upd = weigh(problem, us, settings, settings.samples, parts)
+    new_us = jnp.where(jnp.all(jnp.isfinite(upd.us)), upd.us, us)
+    return new_us, upd.effective_samples, jnp.min(upd.costs)
+
+
+def finish(
+    problem: Problem, settings: MPPISettings, x0, us, effective_samples, best, handover
+) -> MPPIResult:
+    """The result of a solve that ends with the plan ``us``: its rollout (with the
+    hand-over policy), cost and status."""
+    xs, us = plan_rollout(problem, settings, x0, us)
+    cost = plan_cost(problem, settings, xs, us)
     status = jnp.where(jnp.isfinite(cost), Status.CONVERGED, Status.DIVERGED).astype(jnp.int32)
-    return MPPIResult(xs, us, cost, ess, best, status, inside)
+    return MPPIResult(xs, us, cost, effective_samples, best, status, handover)

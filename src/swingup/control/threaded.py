@@ -1,0 +1,171 @@
+"""MPPI's real-time step with its samples spread over host threads.
+
+XLA:CPU runs a program's loops on one core: MPPI's rollouts, a loop over blocks of
+samples around a loop over time, use one core however many the machine has (only the
+draw of the noise, one flat loop, is split over the cores).  ``ThreadedMPPIStep`` runs
+the B blocks of samples (``mppi.block_shape``) as ``threads`` parts of equal size, each
+drawn and rolled out by a call of one compiled program (``mppi.sample_blocks`` of its
+block range) on its own host thread; JAX releases the GIL while a program runs, so the
+parts run at once.  One more program weighs all parts (``mppi.weigh``) and, after the
+last of ``iterations`` updates, ends the step as ``MPPIController.step`` does.
+
+The numbers are those of the one-program step: the noise of each sample depends on the
+key and its index only (``mppi._counters``), each part's rollouts are the same
+arithmetic, and the weights and the update are computed over all samples at once, in
+the same order.  Where B is not a multiple of the part size, the last part draws up to
+``threads - 1`` blocks of padding (weight 0): the update then sums over a few more zero
+terms, equal to rounding.  K = 4096, H = 50, float32 on two cores: 1.1 against 1.5 ms a
+step (benchmarks/RESULTS.md).
+
+A step costs ``iterations`` x (``threads`` calls at once + one call), one call more with
+``handover`` (the region test, as the one-program step skips the sampling inside the
+region), each call some 10-20 us of dispatch, and the hand-off to the worker threads
+20-60 us: worth it where the rollouts take a millisecond, not at K = 100.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from swingup.control.mpc import MPPIController, PlanState
+from swingup.control.realtime import (
+    CompiledStep,
+    Packing,
+    cached,
+    compiler_options,
+    in_one_loop,
+    program_key,
+)
+from swingup.solvers import mppi
+
+_pool: ThreadPoolExecutor | None = None
+
+
+def _workers(count: int) -> ThreadPoolExecutor:
+    """A pool of at least ``count`` threads, shared by all steps of the process."""
+    global _pool
+    if _pool is None or _pool._max_workers < count:
+        _pool = ThreadPoolExecutor(max_workers=count, thread_name_prefix="swingup-mppi")
+    return _pool
+
+
+def parts_of(controller: MPPIController) -> tuple[int, int]:
+    """(parts, blocks per part): the B blocks of samples in at most ``threads`` parts of
+    equal size, the last one padded."""
+    blocks, _ = mppi.block_shape(controller.settings)
+    per = -(-blocks // min(controller.threads, blocks))
+    return -(-blocks // per), per
+
+
+class _Programs:
+    """The compiled phases of a threaded MPPI step (``ThreadedMPPIStep``); each takes the
+    step's carry vector (``realtime.Packing`` of (u, info, controller state)) as
+    ``CompiledStep``'s program does, and those that end the step return the next one."""
+
+    def __init__(self, controller: MPPIController, x0: jax.Array, state: PlanState):
+        t0 = time.perf_counter()
+        problem, s = controller.problem, controller.settings
+        self.parts, per = parts_of(controller)
+        u, _, info = jax.eval_shape(controller.step, x0, state)
+        carry = Packing((u, info, state))
+        self.carry, self.outputs = carry, (u, info)
+
+        def work(x, state, us, i):
+            """Problem, settings, state, plan and sigma of update ``i`` in work precision:
+            update 0 starts from the step's plan as ``mppi.prepare`` cleans it, a later
+            one from the plan ``us`` (float64) the update before returned, as it is."""
+            wp, ws, wx, wus = mppi.in_work_precision(problem, s, x, us)
+            wx, start, sigma = mppi.prepare(wp, wx, state.us.astype(wus.dtype), ws)
+            return wp, ws, wx, jnp.where(i == 0, start, wus), sigma
+
+        def part(x, vector, us, i, first):
+            """Blocks ``first`` .. ``first + per - 1`` of update ``i``, rolled out."""
+            state = carry.unpack(vector)[2]
+            wp, ws, wx, wus, sigma = work(x, state, us, i)
+            keys = jax.random.split(jax.random.split(state.key)[1], s.iterations)
+            sigma_i = sigma * ws.sigma_decay**i
+            return mppi.sample_blocks(wp, ws, wx, wus, keys[i], sigma_i, first, per)
+
+        def merge(x, vector, us, i, rolled):
+            """The plan (float64) after update ``i`` from the parts ``rolled``."""
+            wp, ws, _, wus, _ = work(x, carry.unpack(vector)[2], us, i)
+            return mppi.combine(wp, ws, wus, rolled)[0].astype(jnp.float64)
+
+        def end(x, state, wus, effective_samples, best, inside):
+            """The next carry vector after the solve that ends with the plan ``wus`` (work
+            precision), as ``MPPIController.step`` ends."""
+            wp, ws, wx, _ = mppi.in_work_precision(problem, s, x, state.us)
+            res = mppi.finish(wp, ws, wx, wus, effective_samples, best, inside)
+            key = jax.random.split(state.key)[0]
+            u, new_state, info = controller.conclude(state, key, mppi.in_float64(res))
+            return carry.pack((u, info, new_state))
+
+        def last(x, vector, us, i, rolled):
+            """The last update, ``i``, and the end of the step."""
+            state = carry.unpack(vector)[2]
+            wp, ws, _, wus, _ = work(x, state, us, i)
+            new_us, ess, best = mppi.combine(wp, ws, wus, rolled)
+            return end(x, state, new_us, ess, best, jnp.asarray(False))
+
+        def handed_over(x, vector):
+            """The step inside the hand-over region: no sampling."""
+            state = carry.unpack(vector)[2]
+            nan = jnp.asarray(jnp.nan)
+            return end(x, state, work(x, state, state.us, 0)[3], nan, nan, jnp.asarray(True))
+
+        def in_region(x, vector):
+            wp, ws, wx, _, _ = work(x, carry.unpack(vector)[2], state.us, 0)
+            return mppi.in_region(wp, ws, wx)
+
+        options = compiler_options(controller)
+
+        def compiled(fn, *args, donate=()):
+            jitted = jax.jit(in_one_loop(fn), compiler_options=options, donate_argnums=donate)
+            return jitted.lower(*args).compile()
+
+        vector = jax.ShapeDtypeStruct((carry.size,), jnp.float64)
+        self.no_plan = np.zeros(state.us.shape)  # the plan argument of update 0: unused
+        index, first = np.int32(0), np.uint32(0)
+        self.part = compiled(part, x0, vector, self.no_plan, index, first)
+        rolled = [jax.eval_shape(part, x0, vector, self.no_plan, index, first)] * self.parts
+        self.last = compiled(last, x0, vector, self.no_plan, index, rolled, donate=1)
+        self.merge, self.in_region, self.handed_over = None, None, None
+        if s.iterations > 1:
+            self.merge = compiled(merge, x0, vector, self.no_plan, index, rolled)
+        if s.handover:
+            self.in_region = compiled(in_region, x0, vector)
+            self.handed_over = compiled(handed_over, x0, vector, donate=1)
+        self.firsts = [np.uint32(p * per) for p in range(self.parts)]
+        self.iterations = s.iterations
+        self.compile_time = time.perf_counter() - t0
+
+
+class ThreadedMPPIStep(CompiledStep):
+    """``MPPIController.step`` for a loop of calls ``u = step(x)``, its samples spread over
+    ``controller.threads`` host threads; ``realtime.CompiledStep``'s interface (``info``,
+    ``state``, ``compile_time``, ``from_cache``)."""
+
+    def _compile(self, controller: MPPIController, x0: jax.Array, state: PlanState):
+        self._pool = _workers(parts_of(controller)[0] - 1)
+        key = ("threaded", *program_key(controller, x0, state))
+        return cached(key, lambda: _Programs(controller, x0, state))
+
+    def _rollouts(self, x, vector, us, i: int) -> list:
+        p, index = self._program, np.int32(i)
+        futures = [self._pool.submit(p.part, x, vector, us, index, f) for f in p.firsts[1:]]
+        return [p.part(x, vector, us, index, p.firsts[0])] + [f.result() for f in futures]
+
+    def _advance(self, x, vector: jax.Array) -> jax.Array:
+        p, x = self._program, jnp.asarray(x)
+        if p.in_region is not None and bool(p.in_region(x, vector)):
+            return p.handed_over(x, vector)
+        us = p.no_plan
+        for i in range(p.iterations - 1):
+            us = p.merge(x, vector, us, np.int32(i), self._rollouts(x, vector, us, i))
+        i = p.iterations - 1
+        return p.last(x, vector, us, np.int32(i), self._rollouts(x, vector, us, i))
