@@ -37,7 +37,10 @@ def worker(core: str, first: int, cases: list[str]) -> None:
     import swingup
     from swingup import bench
     from swingup.config import apply_overrides
-    from swingup.control.realtime import CompiledStep
+    try:
+        from swingup.control.realtime import compile_step
+    except ImportError:  # a tree from before session 15
+        from swingup.control.realtime import CompiledStep as compile_step
     from swingup.experiments import build_controller, build_plant, get_preset
     from swingup.sim import simulate_timed
 
@@ -61,7 +64,7 @@ def worker(core: str, first: int, cases: list[str]) -> None:
         config, controller, plant = build(name)
         run = simulate_timed(controller, plant, jnp.asarray(config.x0), 200, jax.random.key(0))
         states = np.asarray(run.states)
-        step = CompiledStep(controller, states[0], jax.random.key(0))
+        step = compile_step(controller, states[0], jax.random.key(0))
         for x in states[:first]:
             step(x)
         steps[name] = (step, states[first : first + 100].copy())

@@ -192,11 +192,20 @@ def test_torch_model_matches_ours_and_pytorch_mppi_runs():
     ours["replay"]()  # a replay in a later round repeats the same solves too
     assert ours["replay_max_control_gap"] < 1e-6
     # the whole comparison at toy size, the hand-written Numba MPPI included
-    row = bc.compare_pytorch_mppi(cases=((32, 5),), steps=4, rounds=2)["K32-H5"]
+    # (K = 300: two blocks of samples, so swingup runs on one thread and on two)
+    rows = bc.compare_pytorch_mppi(cases=((32, 5), (300, 5)), steps=4, rounds=2)
+    row = rows["K32-H5"]
+    assert "swingup_2_threads_warm_median_ms" not in row
+    assert rows["K300-H5"]["swingup_2_threads_warm_median_ms"] > 0
     assert row["handwritten_controls_finite"] and row["swingup_closed_loop_finite"]
-    for name in ("swingup", "pytorch_mppi_1_thread", "handwritten_numba_parallel"):
+    for name in (
+        "swingup",
+        "swingup_1_thread",
+        "pytorch_mppi_1_thread",
+        "handwritten_numba_parallel",
+    ):
         assert row[f"{name}_warm_median_ms"] > 0, name
     hand = np.array(row["handwritten_best_warm_median_ms_rounds"])
     assert row["ratio_handwritten_over_swingup"] == pytest.approx(
-        np.median(hand / np.array(row["swingup_warm_median_ms_rounds"]))
+        np.median(hand / np.array(row["swingup_best_warm_median_ms_rounds"]))
     )

@@ -67,6 +67,29 @@ CASES = {
         {"controller": "mppi", "mppi.samples": 4096, "mppi.horizon": 50, "dt": 0.01},
         "float32",
     ),
+    # the same with the samples on two host threads (swingup.control.threaded)
+    "mppi-K1024-H50-f32-2threads": (
+        "paper",
+        {
+            "controller": "mppi",
+            "mppi.samples": 1024,
+            "mppi.horizon": 50,
+            "dt": 0.01,
+            "mppi.threads": 2,
+        },
+        "float32",
+    ),
+    "mppi-K4096-H50-f32-2threads": (
+        "paper",
+        {
+            "controller": "mppi",
+            "mppi.samples": 4096,
+            "mppi.horizon": 50,
+            "dt": 0.01,
+            "mppi.threads": 2,
+        },
+        "float32",
+    ),
 }
 QUICK = ("ilqr-paper-H10", "ddp-paper-H10", "mppi-paper-K100-H10", "mppi-K1024-H50-f32")
 BATCHED = ("ilqr-paper-H10", "mppi-paper-K100-H10-f32")
@@ -173,6 +196,7 @@ def bench_case(name: str, steps: int = 200, calls: int = 200) -> dict:
         s = controller.settings
         out["samples"] = s.samples
         out["dtype"] = s.dtype
+        out["threads"] = controller.threads
         out["sample_steps_per_s"] = s.samples * problem.horizon * s.iterations / (warm_ms / 1e3)
         out["breakdown_ms"] = _mppi_breakdown(problem, s, xk, cstate.us, calls)
     else:

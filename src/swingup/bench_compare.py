@@ -485,9 +485,9 @@ def pytorch_mppi_mpc(
     return {"times": np.array(times), "finite": finite}
 
 
-def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str) -> dict:
+def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str, threads: int = 1) -> dict:
     """swingup's MPPI on the paper's problem at ``dt_for(horizon)``
-    (``_closed_loop_and_replay``)."""
+    (``_closed_loop_and_replay``), its samples on ``threads`` host threads."""
     from swingup.config import apply_overrides
     from swingup.control import MPPIController
     from swingup.experiments import build_problem, get_preset
@@ -498,7 +498,7 @@ def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str) -> dict
     settings = MPPISettings(
         samples=samples, sigma=MPPI_SIGMA, temperature=MPPI_TEMPERATURE, dtype=dtype
     )
-    return _closed_loop_and_replay(MPPIController(problem, settings), horizon, steps)
+    return _closed_loop_and_replay(MPPIController(problem, settings, threads), horizon, steps)
 
 
 def compare_pytorch_mppi(
@@ -517,8 +517,12 @@ def compare_pytorch_mppi(
     pytorch_mppi runs with 1 and with 2 torch threads, the Numba loop serial and with its
     samples spread over Numba's threads (on a busy 2-core machine two threads can be far
     slower; the 2-thread runs get 10 states); each ratio, a median of per-round ratios
-    over ``rounds`` interleaved rounds (``interleaved_rounds``), uses the faster variant."""
+    over ``rounds`` interleaved rounds (``interleaved_rounds``), uses the faster variant.
+    So does swingup's where its samples make more than one block: one thread and two
+    (``swingup.control.threaded``; ``ratio_pytorch_mppi_over_swingup_1_thread`` is the
+    ratio with one)."""
     from swingup.bench_handwritten import handwritten_mppi_mpc
+    from swingup.solvers.mppi import MPPISettings, block_shape
 
     out = {}
     for K, H in cases:
@@ -526,9 +530,12 @@ def compare_pytorch_mppi(
         finite: list[bool] = []
         hand_finite: list[bool] = []
         states = run["states"]
+        ours = {"swingup_1_thread": run["replay"]}
+        if block_shape(MPPISettings(samples=K))[0] > 1:
+            ours["swingup_2_threads"] = swingup_mppi_mpc(K, H, steps, "float32", 2)["replay"]
         ms = interleaved_rounds(
             {
-                "swingup": run["replay"],
+                **ours,
                 "pytorch_mppi_1_thread": _timer(
                     pytorch_mppi_mpc, K, H, states, "float32", 1, finite=finite
                 ),
@@ -546,8 +553,10 @@ def compare_pytorch_mppi(
         )
         theirs = np.minimum(ms["pytorch_mppi_1_thread"], ms["pytorch_mppi_2_threads"])
         hand = np.minimum(ms["handwritten_numba_serial"], ms["handwritten_numba_parallel"])
-        ratio = _ratio_summary(theirs, ms["swingup"])
-        hand_ratio = _ratio_summary(hand, ms["swingup"])
+        swingup = np.min([ms[name] for name in ours], axis=0)
+        ratio = _ratio_summary(theirs, swingup)
+        one_thread = _ratio_summary(theirs, ms["swingup_1_thread"])
+        hand_ratio = _ratio_summary(hand, swingup)
         medians = {f"{name}_warm_median_ms": float(np.median(v)) for name, v in ms.items()}
         out[f"K{K}-H{H}"] = {
             "dt": dt_for(H),
@@ -556,12 +565,18 @@ def compare_pytorch_mppi(
             "pytorch_mppi_controls_finite": all(finite),
             "handwritten_controls_finite": all(hand_finite),
             **medians,
-            "swingup_warm_median_ms_rounds": ms["swingup"],
+            "swingup_warm_median_ms": float(np.median(swingup)),
+            "swingup_best_warm_median_ms_rounds": swingup.tolist(),
             "swingup_closed_loop_warm_median_ms": 1e3 * float(np.median(run["times"][1:])),
             "pytorch_mppi_best_warm_median_ms_rounds": theirs.tolist(),
             "handwritten_best_warm_median_ms_rounds": hand.tolist(),
             "ratio_pytorch_mppi_over_swingup": ratio["median"],
             "ratio_pytorch_mppi_over_swingup_range": [ratio["min"], ratio["max"]],
+            "ratio_pytorch_mppi_over_swingup_1_thread": one_thread["median"],
+            "ratio_pytorch_mppi_over_swingup_1_thread_range": [
+                one_thread["min"],
+                one_thread["max"],
+            ],
             "ratio_handwritten_over_swingup": hand_ratio["median"],
             "ratio_handwritten_over_swingup_range": [hand_ratio["min"], hand_ratio["max"]],
             "replay_max_control_gap": run["replay_max_control_gap"],

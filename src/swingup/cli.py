@@ -408,6 +408,14 @@ def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
     console.print(table)
 
 
+def _threads(row: dict) -> str:
+    """swingup's MPPI time in a ``--compare`` row: one thread, and two where it ran."""
+    one = f"{row['swingup_1_thread_warm_median_ms']:.3f} ms"
+    if "swingup_2_threads_warm_median_ms" not in row:
+        return one
+    return f"1 thread {one}, 2 threads {row['swingup_2_threads_warm_median_ms']:.3f} ms"
+
+
 def _comparison_rows(compare: dict) -> tuple[list, list]:
     """The rows of ``swingup bench --compare``'s two tables (crocoddyl and the hand-written
     Numba iLQR; pytorch_mppi and the hand-written Numba MPPI): warm
@@ -438,7 +446,7 @@ def _comparison_rows(compare: dict) -> tuple[list, list]:
         torch.append(
             (
                 case,
-                f"swingup {row['swingup_warm_median_ms']:.3f} ms; pytorch_mppi 1 thread "
+                f"swingup {_threads(row)}; pytorch_mppi 1 thread "
                 f"{row['pytorch_mppi_1_thread_warm_median_ms']:.2f} ms, 2 threads "
                 f"{row['pytorch_mppi_2_threads_warm_median_ms']:.2f} ms; "
                 f"ratio {ratio(row, 'ratio_pytorch_mppi_over_swingup')}{nan}; hand-written "

@@ -115,7 +115,9 @@ class MPPIConfig:
     which the LQR tolerates large errors (a displaced or moving cart).
     ``energy_weight`` > 0 adds ``energy_weight * (E(x) - E(x*))^2`` to MPPI's running cost.
     ``model_substeps`` > 0 gives MPPI's internal model its own number of integrator
-    substeps (0 = the model's).
+    substeps (0 = the model's).  ``threads`` > 1 rolls the blocks of samples out on that
+    many host threads in the real-time step (``swingup.control.threaded``; same controls,
+    faster only where the rollouts take ~1 ms, e.g. K = 4096 at H = 50).
     """
 
     samples: int = 100

@@ -12,10 +12,12 @@ last of ``iterations`` updates, ends the step as ``MPPIController.step`` does.
 The numbers are those of the one-program step: the noise of each sample depends on the
 key and its index only (``mppi._counters``), each part's rollouts are the same
 arithmetic, and the weights and the update are computed over all samples at once, in
-the same order.  Where B is not a multiple of the part size, the last part draws up to
-``threads - 1`` blocks of padding (weight 0): the update then sums over a few more zero
-terms, equal to rounding.  K = 4096, H = 50, float32 on two cores: 1.1 against 1.5 ms a
-step (benchmarks/RESULTS.md).
+the same order.  Where B is not a multiple of the part size, the last part draws fewer
+than a part's blocks of padding (weight 0).  Closed loops of the `paper` and `default`
+presets gave bit-identical controls; steps inside the hand-over region differ at
+rounding level (4e-12 N; XLA compiles that path into another program).  K = 4096,
+H = 50, float32 on two cores: 0.73x the time of one thread, K = 1024 1.29x
+(benchmarks/RESULTS.md, session 15).
 
 A step costs ``iterations`` x (``threads`` calls at once + one call), one call more with
 ``handover`` (the region test, as the one-program step skips the sampling inside the
@@ -43,15 +45,16 @@ from swingup.control.realtime import (
 )
 from swingup.solvers import mppi
 
-_pool: ThreadPoolExecutor | None = None
+_pool: tuple[int, ThreadPoolExecutor] | None = None
 
 
 def _workers(count: int) -> ThreadPoolExecutor:
-    """A pool of at least ``count`` threads, shared by all steps of the process."""
+    """A pool of at least ``count`` threads, shared by the steps of the process (a step
+    keeps the pool it got when a larger one replaces it)."""
     global _pool
-    if _pool is None or _pool._max_workers < count:
-        _pool = ThreadPoolExecutor(max_workers=count, thread_name_prefix="swingup-mppi")
-    return _pool
+    if _pool is None or _pool[0] < count:
+        _pool = (count, ThreadPoolExecutor(max_workers=count, thread_name_prefix="swingup-mppi"))
+    return _pool[1]
 
 
 def parts_of(controller: MPPIController) -> tuple[int, int]:
@@ -151,7 +154,7 @@ class ThreadedMPPIStep(CompiledStep):
     ``state``, ``compile_time``, ``from_cache``)."""
 
     def _compile(self, controller: MPPIController, x0: jax.Array, state: PlanState):
-        self._pool = _workers(parts_of(controller)[0] - 1)
+        self._pool = _workers(max(parts_of(controller)[0] - 1, 1))
         key = ("threaded", *program_key(controller, x0, state))
         return cached(key, lambda: _Programs(controller, x0, state))
 
