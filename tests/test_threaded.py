@@ -100,3 +100,41 @@ def test_bad_thread_counts_are_refused():
         _controller("paper", **{"mppi.threads": 0})
     with pytest.raises(ConfigError, match="observer"):
         _controller("paper", **{"mppi.threads": 2, "observer_gain": 0.5})
+
+
+def test_an_error_on_a_worker_reaches_the_caller_and_the_workers_go_on(monkeypatch):
+    config, ctrl, _ = _controller("paper", **{"mppi.samples": 1024, "mppi.threads": 2})
+    x = np.asarray(config.x0)
+    step = compile_step(ctrl, jnp.asarray(config.x0), jax.random.key(0))
+    part = step._program.part
+
+    def failing(*args):
+        if args[-1] != 0:
+            raise RuntimeError("worker part failed")
+        return part(*args)
+
+    monkeypatch.setattr(step._program, "part", failing)
+    with pytest.raises(RuntimeError, match="worker part failed"):
+        step(x)
+    monkeypatch.setattr(step._program, "part", part)
+    assert np.isfinite(step(x)).all()
+
+
+def test_a_failed_part_on_the_calling_thread_leaves_no_stale_worker_result(monkeypatch):
+    config, ctrl, _ = _controller("paper", **{"mppi.samples": 1024, "mppi.threads": 2})
+    x = np.asarray(config.x0)
+    step = compile_step(ctrl, jnp.asarray(config.x0), jax.random.key(0))
+    reference = compile_step(ctrl, jnp.asarray(config.x0), jax.random.key(0))
+    part = step._program.part
+
+    def failing(*args):
+        if args[-1] == 0:
+            raise RuntimeError("own part failed")
+        return part(*args)
+
+    monkeypatch.setattr(step._program, "part", failing)
+    with pytest.raises(RuntimeError, match="own part failed"):
+        step(x)
+    monkeypatch.setattr(step._program, "part", part)
+    # a stale result of the failed call (from x) would be taken for this one's
+    np.testing.assert_array_equal(step(x + 0.2), reference(x + 0.2))

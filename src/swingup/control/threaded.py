@@ -27,8 +27,9 @@ region), each call some 10-20 us of dispatch, and the hand-off to the worker thr
 
 from __future__ import annotations
 
+import queue
+import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 import jax
 import jax.numpy as jnp
@@ -45,16 +46,43 @@ from swingup.control.realtime import (
 )
 from swingup.solvers import mppi
 
-_pool: tuple[int, ThreadPoolExecutor] | None = None
+
+class _Worker:
+    """A daemon thread that runs the calls handed to it, one after another.  Handing a
+    call over and back costs a queue operation each (``concurrent.futures``' executor
+    took 28 us to submit a call here)."""
+
+    def __init__(self) -> None:
+        self._calls: queue.SimpleQueue = queue.SimpleQueue()
+        self._results: queue.SimpleQueue = queue.SimpleQueue()
+        threading.Thread(target=self._serve, name="swingup-mppi", daemon=True).start()
+
+    def _serve(self) -> None:
+        while True:
+            fn, args = self._calls.get()
+            try:
+                self._results.put((True, fn(*args)))
+            except BaseException as error:  # handed to the caller by ``result``
+                self._results.put((False, error))
+
+    def start(self, fn, *args) -> None:
+        self._calls.put((fn, args))
+
+    def outcome(self) -> tuple[bool, object]:
+        """(True, the call's result) or (False, the exception it raised), waiting for it."""
+        return self._results.get()
 
 
-def _workers(count: int) -> ThreadPoolExecutor:
-    """A pool of at least ``count`` threads, shared by the steps of the process (a step
-    keeps the pool it got when a larger one replaces it)."""
-    global _pool
-    if _pool is None or _pool[0] < count:
-        _pool = (count, ThreadPoolExecutor(max_workers=count, thread_name_prefix="swingup-mppi"))
-    return _pool[1]
+_workers: list[_Worker] = []
+#: One threaded step at a time uses the shared workers.
+_lock = threading.Lock()
+
+
+def workers(count: int) -> list[_Worker]:
+    """``count`` worker threads, shared by the threaded steps of the process."""
+    while len(_workers) < count:
+        _workers.append(_Worker())
+    return _workers[:count]
 
 
 def parts_of(controller: MPPIController) -> tuple[int, int]:
@@ -154,21 +182,33 @@ class ThreadedMPPIStep(CompiledStep):
     ``state``, ``compile_time``, ``from_cache``)."""
 
     def _compile(self, controller: MPPIController, x0: jax.Array, state: PlanState):
-        self._pool = _workers(max(parts_of(controller)[0] - 1, 1))
         key = ("threaded", *program_key(controller, x0, state))
         return cached(key, lambda: _Programs(controller, x0, state))
 
     def _rollouts(self, x, vector, us, i: int) -> list:
+        """The parts of update ``i``: the first on this thread, the others on workers."""
         p, index = self._program, np.int32(i)
-        futures = [self._pool.submit(p.part, x, vector, us, index, f) for f in p.firsts[1:]]
-        return [p.part(x, vector, us, index, p.firsts[0])] + [f.result() for f in futures]
+        helpers = workers(len(p.firsts) - 1)
+        for worker, first in zip(helpers, p.firsts[1:], strict=True):
+            worker.start(p.part, x, vector, us, index, first)
+        try:
+            mine = p.part(x, vector, us, index, p.firsts[0])
+        finally:  # collected even if this thread's part failed, or the next step gets them
+            outcomes = [w.outcome() for w in helpers]
+        for ok, value in outcomes:
+            if not ok:
+                raise value
+        return [mine, *(value for _, value in outcomes)]
 
     def _advance(self, x, vector: jax.Array) -> jax.Array:
-        p, x = self._program, jnp.asarray(x)
-        if p.in_region is not None and bool(p.in_region(x, vector)):
-            return p.handed_over(x, vector)
-        us = p.no_plan
-        for i in range(p.iterations - 1):
-            us = p.merge(x, vector, us, np.int32(i), self._rollouts(x, vector, us, i))
-        i = p.iterations - 1
-        return p.last(x, vector, us, np.int32(i), self._rollouts(x, vector, us, i))
+        # x stays a NumPy array: each call puts it into a buffer in 2-3 us, where
+        # jnp.asarray took 49 us
+        p = self._program
+        with _lock:
+            if p.in_region is not None and bool(p.in_region(x, vector)):
+                return p.handed_over(x, vector)
+            us = p.no_plan
+            for i in range(p.iterations - 1):
+                us = p.merge(x, vector, us, np.int32(i), self._rollouts(x, vector, us, i))
+            i = p.iterations - 1
+            return p.last(x, vector, us, np.int32(i), self._rollouts(x, vector, us, i))
