@@ -121,7 +121,9 @@ def test_an_error_on_a_worker_reaches_the_caller_and_the_workers_go_on(monkeypat
 
 
 def test_a_failed_part_on_the_calling_thread_leaves_no_stale_worker_result(monkeypatch):
-    config, ctrl, _ = _controller("paper", **{"mppi.samples": 1024, "mppi.threads": 2})
+    # a high temperature spreads the weights over all samples, both parts
+    overrides = {"mppi.samples": 1024, "mppi.threads": 2, "mppi.temperature": 1e9}
+    config, ctrl, _ = _controller("paper", **overrides)
     x = np.asarray(config.x0)
     step = compile_step(ctrl, jnp.asarray(config.x0), jax.random.key(0))
     reference = compile_step(ctrl, jnp.asarray(config.x0), jax.random.key(0))
@@ -136,5 +138,7 @@ def test_a_failed_part_on_the_calling_thread_leaves_no_stale_worker_result(monke
     with pytest.raises(RuntimeError, match="own part failed"):
         step(x)
     monkeypatch.setattr(step._program, "part", part)
-    # a stale result of the failed call (from x) would be taken for this one's
+    # a stale result of the failed call (from x) would be taken for this one's: the
+    # effective sample size depends on every sample's cost
     np.testing.assert_array_equal(step(x + 0.2), reference(x + 0.2))
+    np.testing.assert_array_equal(step.info.effective_samples, reference.info.effective_samples)
