@@ -16,13 +16,15 @@ the same order.  Where B is not a multiple of the part size, the last part draws
 than a part's blocks of padding (weight 0).  Closed loops of the `paper` and `default`
 presets gave bit-identical controls; steps inside the hand-over region differ at
 rounding level (4e-12 N; XLA compiles that path into another program).  K = 4096,
-H = 50, float32 on two cores: 0.73x the time of one thread, K = 1024 1.29x
+H = 50, float32 on two cores: 0.65x the time of one thread, K = 1024 0.99x
 (benchmarks/RESULTS.md, session 15).
 
 A step costs ``iterations`` x (``threads`` calls at once + one call), one call more with
 ``handover`` (the region test, as the one-program step skips the sampling inside the
-region), each call some 10-20 us of dispatch, and the hand-off to the worker threads
-20-60 us: worth it where the rollouts take a millisecond, not at K = 100.
+region), each call some 10-20 us of dispatch.  At K = 4096 (0.92 ms a step, profiled):
+handing the part to the worker 0.017 ms, the two parts 0.75 ms at once (as long as one
+alone), waiting for the worker's 0.05 ms more, the weighing and the end of the step
+0.09 ms.  Worth it where the rollouts take a millisecond, not at K = 1024.
 """
 
 from __future__ import annotations
