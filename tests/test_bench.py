@@ -197,6 +197,7 @@ def test_torch_model_matches_ours_and_pytorch_mppi_runs():
     row = rows["K32-H5"]
     assert "swingup_2_threads_warm_median_ms" not in row
     assert rows["K300-H5"]["swingup_2_threads_warm_median_ms"] > 0
+    assert rows["K300-H5"]["threaded_max_control_gap"] < 1e-6  # the same solves
     assert row["handwritten_controls_finite"] and row["swingup_closed_loop_finite"]
     for name in (
         "swingup",

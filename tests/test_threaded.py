@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+from dataclasses import replace
 
 import jax
 import jax.numpy as jnp
@@ -55,6 +56,16 @@ def test_threaded_step_gives_the_one_program_steps_numbers(preset, overrides):
     assert 0 < handed_over < 15 if "x0" in overrides else handed_over == 0
 
 
+def test_threaded_controls_are_bit_identical_outside_the_hand_over():
+    """Without the hand-over, the parts' programs do the one-program step's arithmetic."""
+    config, ctrl, plant = _controller("paper", **{"mppi.samples": 1024, "mppi.threads": 2})
+    x0, key = jnp.asarray(config.x0), jax.random.key(1)
+    one = simulate_timed(replace(ctrl, threads=1), plant, x0, 20, key)
+    two = simulate_timed(ctrl, plant, x0, 20, key)
+    np.testing.assert_array_equal(two.controls, one.controls)
+    np.testing.assert_array_equal(two.info.effective_samples, one.info.effective_samples)
+
+
 def test_float32_threads_match_one_thread_in_the_timed_loop():
     config, ctrl, plant = _controller(
         "paper", **{"mppi.samples": 1024, "mppi.horizon": 20, "dt": 0.02}
@@ -84,14 +95,16 @@ def test_the_parts_run_on_different_threads(monkeypatch):
 
 def test_one_thread_or_one_block_is_the_one_program_step():
     config, ctrl, _ = _controller("paper", **{"mppi.samples": 1024})
-    assert isinstance(compile_step(ctrl, jnp.asarray(config.x0), jax.random.key(0)), CompiledStep)
-    assert not isinstance(
-        compile_step(ctrl, jnp.asarray(config.x0), jax.random.key(0)), ThreadedMPPIStep
-    )
+    x0 = jnp.asarray(config.x0)
+    assert type(compile_step(ctrl, x0, jax.random.key(0))) is CompiledStep
     _, small, _ = _controller("paper", **{"mppi.threads": 2})  # K = 100: one block
     assert parts_of(small) == (1, 1)
-    assert not isinstance(
-        compile_step(small, jnp.asarray(config.x0), jax.random.key(0)), ThreadedMPPIStep
+    one_block = compile_step(small, x0, jax.random.key(0))
+    assert type(one_block) is CompiledStep
+    # the program of the same controller on one thread: compiled once for both
+    assert (
+        one_block._program
+        is compile_step(replace(small, threads=1), x0, jax.random.key(0))._program
     )
 
 

@@ -239,7 +239,7 @@ def _closed_loop_and_replay(controller, horizon: int, steps: int) -> dict:
     """swingup's closed loop on the shared plant (``simulate_timed``), then the same
     controller timed again solving from the loop's states in a bare loop (``replay``), as
     the other tools are.  The dict also carries ``replay``, a function that repeats the
-    bare loop (for interleaved rounds, ``interleaved_rounds``)."""
+    bare loop (for interleaved rounds, ``interleaved_rounds``), and the ``controller``."""
     from swingup.sim import simulate_timed
 
     run = simulate_timed(controller, _plant(horizon), jnp.asarray(X0), steps, jax.random.key(0))
@@ -262,6 +262,7 @@ def _closed_loop_and_replay(controller, horizon: int, steps: int) -> dict:
         "controls": np.asarray(run.controls),
         "finite": bool(np.isfinite(np.asarray(run.states)).all()),
         "replay": again,
+        "controller": controller,
     }
     out["replay_times"] = again()
     return out
@@ -485,9 +486,9 @@ def pytorch_mppi_mpc(
     return {"times": np.array(times), "finite": finite}
 
 
-def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str, threads: int = 1) -> dict:
+def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str) -> dict:
     """swingup's MPPI on the paper's problem at ``dt_for(horizon)``
-    (``_closed_loop_and_replay``), its samples on ``threads`` host threads."""
+    (``_closed_loop_and_replay``)."""
     from swingup.config import apply_overrides
     from swingup.control import MPPIController
     from swingup.experiments import build_problem, get_preset
@@ -498,7 +499,24 @@ def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str, threads
     settings = MPPISettings(
         samples=samples, sigma=MPPI_SIGMA, temperature=MPPI_TEMPERATURE, dtype=dtype
     )
-    return _closed_loop_and_replay(MPPIController(problem, settings, threads), horizon, steps)
+    return _closed_loop_and_replay(MPPIController(problem, settings), horizon, steps)
+
+
+def _threaded_replay(run: dict, threads: int):
+    """A timer of ``run``'s controller on ``threads`` host threads replaying ``run``'s
+    states (``replay``); ``run["threaded_max_control_gap"]`` keeps the largest difference
+    from the closed loop's controls (the threaded step gives the same numbers)."""
+    import dataclasses
+
+    controller = dataclasses.replace(run["controller"], threads=threads)
+
+    def again() -> np.ndarray:
+        times, controls = replay(controller, run["states"])
+        gap = float(np.max(np.abs(controls - run["controls"])))
+        run["threaded_max_control_gap"] = max(run.get("threaded_max_control_gap", 0.0), gap)
+        return times
+
+    return again
 
 
 def compare_pytorch_mppi(
@@ -532,7 +550,7 @@ def compare_pytorch_mppi(
         states = run["states"]
         ours = {"swingup_1_thread": run["replay"]}
         if block_shape(MPPISettings(samples=K))[0] > 1:
-            ours["swingup_2_threads"] = swingup_mppi_mpc(K, H, steps, "float32", 2)["replay"]
+            ours["swingup_2_threads"] = _threaded_replay(run, 2)
         ms = interleaved_rounds(
             {
                 **ours,
@@ -580,6 +598,7 @@ def compare_pytorch_mppi(
             "ratio_handwritten_over_swingup": hand_ratio["median"],
             "ratio_handwritten_over_swingup_range": [hand_ratio["min"], hand_ratio["max"]],
             "replay_max_control_gap": run["replay_max_control_gap"],
+            "threaded_max_control_gap": run.get("threaded_max_control_gap"),
         }
     return out
 

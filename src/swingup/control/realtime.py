@@ -42,6 +42,7 @@ PRNG keys (carried as their raw ``uint32`` data); 64-bit integers must stay belo
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import re
 import time
@@ -250,8 +251,10 @@ def compile_step(controller: Any, x0: jax.Array, key: jax.Array):
     from swingup.control.mpc import MPPIController
     from swingup.control.threaded import ThreadedMPPIStep, parts_of
 
-    if isinstance(controller, MPPIController) and parts_of(controller)[0] > 1:
-        return ThreadedMPPIStep(controller, x0, key)
+    if isinstance(controller, MPPIController):
+        if parts_of(controller)[0] > 1:
+            return ThreadedMPPIStep(controller, x0, key)
+        controller = dataclasses.replace(controller, threads=1)  # the same program
     return CompiledStep(controller, x0, key)
 
 

@@ -3,7 +3,7 @@
 XLA:CPU runs a program's loops on one core: MPPI's rollouts, a loop over blocks of
 samples around a loop over time, use one core however many the machine has (only the
 draw of the noise, one flat loop, is split over the cores).  ``ThreadedMPPIStep`` runs
-the B blocks of samples (``mppi.block_shape``) as ``threads`` parts of equal size, each
+the B blocks of samples (``mppi.block_shape``) as at most ``threads`` parts of equal size, each
 drawn and rolled out by a call of one compiled program (``mppi.sample_blocks`` of its
 block range) on its own host thread; JAX releases the GIL while a program runs, so the
 parts run at once.  One more program weighs all parts (``mppi.weigh``) and, after the
@@ -14,12 +14,13 @@ key and its index only (``mppi._counters``), each part's rollouts are the same
 arithmetic, and the weights and the update are computed over all samples at once, in
 the same order.  Where B is not a multiple of the part size, the last part draws fewer
 than a part's blocks of padding (weight 0).  Closed loops of the `paper` and `default`
-presets gave bit-identical controls; steps inside the hand-over region differ at
-rounding level (4e-12 N; XLA compiles that path into another program).  K = 4096,
+presets gave bit-identical controls (``tests/test_threaded.py`` checks one); steps inside
+the hand-over region differ at rounding level (4e-12 N; XLA compiles that path into
+another program), and so may the region test itself for a state on its boundary.  K = 4096,
 H = 50, float32 on two cores: 0.65x the time of one thread, K = 1024 0.99x
 (benchmarks/RESULTS.md, session 15).
 
-A step costs ``iterations`` x (``threads`` calls at once + one call), one call more with
+A step costs ``iterations`` x (one call per part, at once, + one call), one call more with
 ``handover`` (the region test, as the one-program step skips the sampling inside the
 region), each call some 10-20 us of dispatch.  At K = 4096 (0.92 ms a step, profiled):
 handing the part to the worker 0.017 ms, the two parts 0.75 ms at once (as long as one
@@ -52,27 +53,34 @@ from swingup.solvers import mppi
 class _Worker:
     """A daemon thread that runs the calls handed to it, one after another.  Handing a
     call over and back costs a queue operation each (``concurrent.futures``' executor
-    took 28 us to submit a call here)."""
+    took 28 us to submit a call here).  Calls are numbered, so that the result of a call
+    whose caller gave up on it (an exception, Ctrl-C) is never taken for a later one's."""
 
     def __init__(self) -> None:
         self._calls: queue.SimpleQueue = queue.SimpleQueue()
         self._results: queue.SimpleQueue = queue.SimpleQueue()
+        self._started = 0
         threading.Thread(target=self._serve, name="swingup-mppi", daemon=True).start()
 
     def _serve(self) -> None:
         while True:
-            fn, args = self._calls.get()
+            number, fn, args = self._calls.get()
             try:
-                self._results.put((True, fn(*args)))
-            except BaseException as error:  # handed to the caller by ``result``
-                self._results.put((False, error))
+                self._results.put((number, True, fn(*args)))
+            except BaseException as error:  # handed to the caller by ``outcome``
+                self._results.put((number, False, error))
 
     def start(self, fn, *args) -> None:
-        self._calls.put((fn, args))
+        self._started += 1
+        self._calls.put((self._started, fn, args))
 
     def outcome(self) -> tuple[bool, object]:
-        """(True, the call's result) or (False, the exception it raised), waiting for it."""
-        return self._results.get()
+        """(True, the last call's result) or (False, the exception it raised), waiting
+        for it; the results of earlier calls still queued are dropped."""
+        while True:
+            number, ok, value = self._results.get()
+            if number == self._started:
+                return ok, value
 
 
 _workers: list[_Worker] = []
@@ -152,7 +160,10 @@ class _Programs:
             return end(x, state, work(x, state, state.us, 0)[3], nan, nan, jnp.asarray(True))
 
         def in_region(x, vector):
-            wp, ws, wx, _, _ = work(x, carry.unpack(vector)[2], state.us, 0)
+            """Whether ``x`` is in the hand-over region.  This program's rounding may
+            differ from the one-program step's test: a state on the region's boundary
+            could be handed over by one and not by the other."""
+            wp, ws, wx, _ = mppi.in_work_precision(problem, s, x, carry.unpack(vector)[2].us)
             return mppi.in_region(wp, ws, wx)
 
         options = compiler_options(controller)

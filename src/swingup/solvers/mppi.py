@@ -204,8 +204,6 @@ def _smoothed_normal(
     drew again at every time step: the `default` preset's draw (K = 256, H = 15, float64)
     took 0.105 instead of 0.032 ms.  For beta = 0 the branch would cost instead: K = 1024,
     H = 50 float32 0.30 against 0.12 ms (session 13)."""
-    if math.prod(shape) > 2**32:
-        raise ValueError(f"MPPI draws at most 2**32 numbers per key, not {math.prod(shape)}")
     counters = _counters(samples, shape, first_block)
     white = threefry.normal_at(threefry.key_words(key), counters, dtype)
 
@@ -249,7 +247,10 @@ def block_noise(
     if sigma.ndim != 1:
         raise ValueError(f"block_noise: sigma must have shape (m,), got {sigma.shape}")
     B, C = block_shape(settings)
-    shape = (B if block_count is None else block_count, horizon, C, sigma.shape[0])
+    whole = (B, horizon, C, sigma.shape[0])  # the draw these blocks are part of
+    if math.prod(whole) > 2**32:
+        raise ValueError(f"MPPI draws at most 2**32 numbers per key, not {math.prod(whole)}")
+    shape = whole if block_count is None else (block_count, *whole[1:])
     dtype = jnp.result_type(sigma)
     beta = settings.noise_smoothing
     return _smoothed_normal(key, settings.samples, shape, dtype, beta, first_block) * sigma
@@ -476,7 +477,7 @@ def weigh(problem: Problem, us: jax.Array, settings: MPPISettings, samples: int,
     def weighted_sum(block):
         """sum_c w_c eps_c over the finite samples of one block, (H, m): a product with
         the weights, which XLA:CPU computes twice as fast as the sum of the weighted
-        perturbations (K = 4096, H = 50, float32: 0.055 against 0.108 ms)."""
+        perturbations (K = 4096, H = 50, float32: 0.056 against 0.108 ms)."""
         e, a, wb, fb = block
         shift = (problem.clip(us[:, None] + e) if a is None else a) - us[:, None]
         return jnp.einsum("hcm,c->hm", jnp.where(fb[None, :, None], shift, 0.0), wb)
@@ -644,7 +645,7 @@ def sample_blocks(
         if isinstance(first_block, int):  # a constant: no select in the program
             eps = eps.at[0, :, 0].set(0.0) if first_block == 0 else eps
         else:
-            eps = eps.at[0, :, 0].multiply(jnp.where(first_block == 0, 0.0, 1.0))
+            eps = eps.at[0, :, 0].set(jnp.where(first_block == 0, 0.0, eps[0, :, 0]))
     return Rollouts(eps, *block_rollouts(problem, settings, x0, us, eps, us / sigma**2))
 
 
