@@ -43,7 +43,7 @@ def test_threaded_step_gives_the_one_program_steps_numbers(preset, overrides):
     x0, key = jnp.asarray(config.x0), jax.random.key(2)
     states = np.asarray(jax.jit(simulate, static_argnums=3)(ctrl, plant, x0, 15, key).states)
     threaded, one = compile_step(ctrl, x0, key), CompiledStep(ctrl, x0, key)
-    assert isinstance(threaded, ThreadedMPPIStep) and threaded._program.parts > 1
+    assert isinstance(threaded, ThreadedMPPIStep) and len(threaded._program.firsts) > 1
     handed_over = 0
     for x in states[:-1]:
         np.testing.assert_allclose(threaded(x), one(x), rtol=1e-9, atol=1e-9)

@@ -111,7 +111,7 @@ class _Programs:
     def __init__(self, controller: MPPIController, x0: jax.Array, state: PlanState):
         t0 = time.perf_counter()
         problem, s = controller.problem, controller.settings
-        self.parts, per = parts_of(controller)
+        parts, per = parts_of(controller)
         u, _, info = jax.eval_shape(controller.step, x0, state)
         carry = Packing((u, info, state))
         self.carry, self.outputs = carry, (u, info)
@@ -176,7 +176,7 @@ class _Programs:
         self.no_plan = np.zeros(state.us.shape)  # the plan argument of update 0: unused
         index, first = np.int32(0), np.uint32(0)
         self.part = compiled(part, x0, vector, self.no_plan, index, first)
-        rolled = [jax.eval_shape(part, x0, vector, self.no_plan, index, first)] * self.parts
+        rolled = [jax.eval_shape(part, x0, vector, self.no_plan, index, first)] * parts
         self.last = compiled(last, x0, vector, self.no_plan, index, rolled, donate=1)
         self.merge, self.in_region, self.handed_over = None, None, None
         if s.iterations > 1:
@@ -184,7 +184,7 @@ class _Programs:
         if s.handover:
             self.in_region = compiled(in_region, x0, vector)
             self.handed_over = compiled(handed_over, x0, vector, donate=1)
-        self.firsts = [np.uint32(p * per) for p in range(self.parts)]
+        self.firsts = [np.uint32(p * per) for p in range(parts)]  # each part's first block
         self.iterations = s.iterations
         self.compile_time = time.perf_counter() - t0
 
