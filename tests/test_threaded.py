@@ -115,25 +115,10 @@ def test_bad_thread_counts_are_refused():
         _controller("paper", **{"mppi.threads": 2, "observer_gain": 0.5})
 
 
-def test_an_error_on_a_worker_reaches_the_caller_and_the_workers_go_on(monkeypatch):
-    config, ctrl, _ = _controller("paper", **{"mppi.samples": 1024, "mppi.threads": 2})
-    x = np.asarray(config.x0)
-    step = compile_step(ctrl, jnp.asarray(config.x0), jax.random.key(0))
-    part = step._program.part
-
-    def failing(*args):
-        if args[-1] != 0:
-            raise RuntimeError("worker part failed")
-        return part(*args)
-
-    monkeypatch.setattr(step._program, "part", failing)
-    with pytest.raises(RuntimeError, match="worker part failed"):
-        step(x)
-    monkeypatch.setattr(step._program, "part", part)
-    assert np.isfinite(step(x)).all()
-
-
-def test_a_failed_part_on_the_calling_thread_leaves_no_stale_worker_result(monkeypatch):
+@pytest.mark.parametrize("failing_part", ["worker", "own"])
+def test_a_failed_part_reaches_the_caller_and_leaves_no_stale_result(monkeypatch, failing_part):
+    """An error in a part (on a worker, or on the calling thread while the worker runs
+    on) is raised by the step, and the next step gets its own results."""
     # a high temperature spreads the weights over all samples, both parts
     overrides = {"mppi.samples": 1024, "mppi.threads": 2, "mppi.temperature": 1e9}
     config, ctrl, _ = _controller("paper", **overrides)
@@ -143,12 +128,12 @@ def test_a_failed_part_on_the_calling_thread_leaves_no_stale_worker_result(monke
     part = step._program.part
 
     def failing(*args):
-        if args[-1] == 0:
-            raise RuntimeError("own part failed")
+        if (args[-1] == 0) == (failing_part == "own"):
+            raise RuntimeError(f"{failing_part} part failed")
         return part(*args)
 
     monkeypatch.setattr(step._program, "part", failing)
-    with pytest.raises(RuntimeError, match="own part failed"):
+    with pytest.raises(RuntimeError, match=f"{failing_part} part failed"):
         step(x)
     monkeypatch.setattr(step._program, "part", part)
     # a stale result of the failed call (from x) would be taken for this one's: the

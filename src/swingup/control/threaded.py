@@ -204,10 +204,8 @@ class ThreadedMPPIStep(CompiledStep):
         helpers = workers(len(p.firsts) - 1)
         for worker, first in zip(helpers, p.firsts[1:], strict=True):
             worker.start(p.part, x, vector, us, index, first)
-        try:
-            mine = p.part(x, vector, us, index, p.firsts[0])
-        finally:  # collected even if this thread's part failed, or the next step gets them
-            outcomes = [w.outcome() for w in helpers]
+        mine = p.part(x, vector, us, index, p.firsts[0])
+        outcomes = [w.outcome() for w in helpers]  # a result left by a failed step is dropped
         for ok, value in outcomes:
             if not ok:
                 raise value
