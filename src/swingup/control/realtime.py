@@ -229,12 +229,12 @@ def _program(controller, x0, state) -> tuple[_Program, bool]:
 
 
 @jax.jit
-def init_state(controller, x0, key):
+def _init(controller, x0, key):
     """``controller.init(x0, key)``, compiled."""
     return controller.init(x0, key)
 
 
-def checked_state(x, dim: int, name: str = "state"):
+def _checked_state(x, dim: int, name: str = "state"):
     """``x`` as a float64 array of shape (``dim``,) (a float64 JAX array as it is), or a
     ``ConfigError`` that names ``name``."""
     if not (isinstance(x, jax.Array) and x.dtype == jnp.float64):
@@ -272,8 +272,8 @@ class CompiledStep:
         x0 = jnp.asarray(x0, dtype=float)
         problem = getattr(controller, "problem", None)
         self.state_dim = x0.shape[0] if problem is None else problem.state_dim
-        x0 = checked_state(x0, self.state_dim, "x0")
-        state = init_state(controller, x0, key)
+        x0 = _checked_state(x0, self.state_dim, "x0")
+        state = _init(controller, x0, key)
         program, self.from_cache = self._compile(controller, x0, state)
         self._program, self._carry = program, program.carry
         self.compile_time = program.compile_time
@@ -294,7 +294,7 @@ class CompiledStep:
         return self._program.executable(x, vector)
 
     def __call__(self, x) -> np.ndarray:
-        self._vector = self._advance(checked_state(x, self.state_dim), self._vector)
+        self._vector = self._advance(_checked_state(x, self.state_dim), self._vector)
         # the head, copied out of a view that is gone before the next call donates it
         self._last = np.asarray(self._vector)[: self._host.size].copy()
         if self._u is not None:  # one array, packed first: slice it (no unflatten)
