@@ -189,11 +189,13 @@ def test_linear_problem_already_at_optimum_reports_converged(second_order):
 # ---- the cart double pendulum with the paper's settings ------------------------------------
 
 
-def cart_problem(integrator="semi_implicit_euler", horizon=10, u_max=float("inf"), Q=PAPER_Q):
+def cart_problem(
+    integrator="semi_implicit_euler", horizon=10, u_max=float("inf"), Q=PAPER_Q, substeps=1
+):
     """The paper's problem.  ``u_max`` defaults to inf rather than None: None is a different
     pytree structure (one more compile); the None path is exercised where a compile is
     paid anyway (``test_status_max_iterations_when_capped_at_one``)."""
-    dynamics = Discretization(CartDoublePendulum(), dt=0.05, integrator=integrator)
+    dynamics = Discretization(CartDoublePendulum(), 0.05, integrator, substeps)
     cost = TrackingCost(Q=jnp.asarray(Q), R=PAPER_R, terminal_scale=10.0)
     return Problem(dynamics, cost, horizon, u_max)
 
@@ -397,13 +399,14 @@ def test_every_status_has_a_message():
         assert isinstance(status.message, str) and status.message
 
 
-@pytest.mark.parametrize("integrator", ["semi_implicit_euler", "rk4"])
-def test_both_tensor_methods_give_the_same_second_order_pass(integrator):
+@pytest.mark.parametrize("integrator, substeps", [("semi_implicit_euler", 1), ("rk4", 1), ("rk4", 2)])
+def test_both_tensor_methods_give_the_same_second_order_pass(integrator, substeps):
     """The in-sweep Hessian of z -> V'_x . F(z) equals the batched F_zz contracted with
     V'_x: the same gains, expected decrease and positive-definiteness verdict, whether the
     sweep takes the Jacobians from ``linearize`` or from its own pass (what ``solve``
-    does) -- for Gauss-Newton too."""
-    problem = cart_problem(integrator)
+    does) -- for Gauss-Newton too.  With substeps the batched F_zz goes through them by
+    the chain rule (``swingup.solvers.derivatives``)."""
+    problem = cart_problem(integrator, substeps=substeps)
     x0 = jnp.array([0.1, 0.2, 2.5, -0.3, 2.8, 0.4])
     us = 3.0 * jnp.sin(jnp.arange(10.0))[:, None]
     xs = rollout(problem, x0, us)

@@ -20,10 +20,11 @@ them (``DDPSettings.tensor``):
   the solve compiled as one kernel this is the cheaper one (DDP `paper` warm step 0.22 ->
   0.09 ms, H = 50 0.72 -> 0.23 ms; the shared pass another ~10 % at H = 10).
 - ``"batched"``: the whole tensor F_zz (H, n, n+m, n+m) for all knots at once by
-  forward-over-forward autodiff outside the sweep ((n+m)^2 second-order directions of
-  all n outputs), contracted with V'_x inside it.  More arithmetic, but a smaller
-  program: for an expensive model it compiles much faster (the `default` preset's RK4
-  with 2 substeps: 7.6 s against 16 s, for 3.0 against 1.5 ms per step).
+  forward-over-forward autodiff outside the sweep (the (n+m)(n+m+1)/2 pairs of
+  directions, through the substeps by the chain rule: ``swingup.solvers.derivatives``),
+  contracted with V'_x inside it.  More arithmetic, but a smaller program: for an
+  expensive model it compiles much faster (the `default` preset's RK4 with 2 substeps:
+  7.6 s against 16 s, for 3.0 against 1.5 ms per step, session 10).
 
 Regularisation (paper eq. 12; schedule of Tassa, Erez & Todorov 2012): mu1 is added to
 V'_xx inside Q_uu and Q_ux, mu2 to Q_uu.  Both grow by the factor Delta when Q_uu is not
@@ -56,6 +57,7 @@ import jax.numpy as jnp
 from swingup.errors import ConfigError
 from swingup.problem import Problem
 from swingup.solvers.box_qp import box_qp
+from swingup.solvers.derivatives import step_derivatives
 from swingup.solvers.small_linalg import mm
 from swingup.solvers.small_linalg import solve as small_solve
 from swingup.status import Status
@@ -176,8 +178,7 @@ def linearize(
 ) -> _Derivatives:
     """Second-order expansions of the cost along (xs, us) and derivatives of F (first
     order if ``jacobians``, the tensor F_zz if ``tensor``), all knots at once (``vmap``).
-    With ``tensor`` the Jacobians are the primal of F_zz's forward-over-forward pass
-    (`default` preset, RK4 x 2: compile 12.0 -> 10.2 s, step 4.0 -> 3.7 ms, medians of 5)."""
+    With ``tensor`` the Jacobians come from F_zz's pass (``step_derivatives``)."""
     n = problem.state_dim
 
     def step_z(z):
@@ -186,13 +187,9 @@ def linearize(
     def stage_z(z):
         return problem.cost.stage(*_split(z, n))
 
-    def jacobian_twice(z):  # (F_z, F_z): jacfwd of it gives (F_zz, F_z) in one pass
-        f_z = jax.jacfwd(step_z)(z)
-        return f_z, f_z
-
     zs = jnp.concatenate([xs[:-1], us], axis=1)
     if tensor:
-        f_zz, f_z = jax.vmap(jax.jacfwd(jacobian_twice, has_aux=True))(zs)
+        f_z, f_zz = jax.vmap(lambda x, u: step_derivatives(problem.dynamics, x, u))(xs[:-1], us)
         f_z = f_z if jacobians else None
     else:
         f_zz, f_z = None, jax.vmap(jax.jacfwd(step_z))(zs) if jacobians else None

@@ -105,10 +105,12 @@ class Discretization:
     def control_dim(self) -> int:
         return self.system.control_dim
 
+    def substep(self, x: jax.Array, u: jax.Array) -> jax.Array:
+        """One integrator step of ``dt / substeps``; ``step`` is ``substeps`` of them."""
+        return INTEGRATORS[self.integrator](self.system, x, u, self.dt / self.substeps)
+
     def step(self, x: jax.Array, u: jax.Array) -> jax.Array:
         """x_{k+1} = F(x_k, u_k); ``x`` (n,), ``u`` (m,) -> (n,)."""
-        method = INTEGRATORS[self.integrator]
-        h = self.dt / self.substeps
         if self.substeps == 1:
-            return method(self.system, x, u, h)
-        return jax.lax.fori_loop(0, self.substeps, lambda _, z: method(self.system, z, u, h), x)
+            return self.substep(x, u)
+        return jax.lax.fori_loop(0, self.substeps, lambda _, z: self.substep(z, u), x)
