@@ -54,6 +54,9 @@ CASES = {
     "mppi-paper-K100-H10": ("paper", {"controller": "mppi"}, None),
     "mppi-paper-K100-H10-f32": ("paper", {"controller": "mppi"}, "float32"),
     "ilqr-H50": ("paper", {"controller": "ilqr", "horizon": 50}, None),
+    # what `swingup run` runs: H = 40, RK4 x 2, |u| <= 30 N, full DDP's batched tensor
+    "ddp-default": ("default", {"controller": "ddp"}, None),
+    "ilqr-default": ("default", {"controller": "ilqr"}, None),
     "ddp-H50": ("paper", {"controller": "ddp", "horizon": 50}, None),
     # H = 50 MPPI at 10 ms steps, the paper's 0.5 s horizon: at 50 ms its closed loop from
     # hanging runs away to NaN states (step 94), and the timings would be of NaN arithmetic.

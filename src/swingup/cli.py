@@ -1040,7 +1040,7 @@ def bench(
     compare: Annotated[
         bool,
         typer.Option(
-            "--compare", help="Also time crocoddyl and pytorch_mppi (pip install '.[bench]')."
+            "--compare", help="Also time crocoddyl and pytorch_mppi (pip install '.\\[bench]')."
         ),
     ] = False,
     json_out: Annotated[
