@@ -399,7 +399,9 @@ def test_every_status_has_a_message():
         assert isinstance(status.message, str) and status.message
 
 
-@pytest.mark.parametrize("integrator, substeps", [("semi_implicit_euler", 1), ("rk4", 1), ("rk4", 2)])
+@pytest.mark.parametrize(
+    "integrator, substeps", [("semi_implicit_euler", 1), ("rk4", 1), ("rk4", 2)]
+)
 def test_both_tensor_methods_give_the_same_second_order_pass(integrator, substeps):
     """The in-sweep Hessian of z -> V'_x . F(z) equals the batched F_zz contracted with
     V'_x: the same gains, expected decrease and positive-definiteness verdict, whether the

@@ -10,7 +10,9 @@ import pytest
 
 from swingup import CartDoublePendulum, Discretization
 from swingup.solvers.derivatives import jacobian_and_hessian, step_derivatives
+from swingup.systems import storing
 from swingup.systems.linear import LinearSystem
+from swingup.systems.storing import batched_derivatives
 
 X = jnp.array([0.1, -0.4, 2.5, 1.3, -2.8, 0.7])
 U = jnp.array([3.0])
@@ -62,7 +64,38 @@ def test_tensor_matches_central_differences_of_the_jacobian():
 
 def test_other_dynamics_are_differentiated_as_a_whole():
     rng = np.random.default_rng(1)
-    linear = LinearSystem(jnp.asarray(rng.normal(size=(3, 3))), jnp.asarray(rng.normal(size=(3, 2))))
+    linear = LinearSystem(
+        jnp.asarray(rng.normal(size=(3, 3))), jnp.asarray(rng.normal(size=(3, 2)))
+    )
     f_z, f_zz = step_derivatives(linear, jnp.ones(3), jnp.ones(2))
     np.testing.assert_allclose(f_z, jnp.concatenate([linear.A, linear.B], axis=1), atol=1e-15)
     np.testing.assert_array_equal(f_zz, np.zeros((3, 5, 5)))
+
+
+def test_storing_under_batched_derivatives_changes_no_number():
+    """Inside ``batched_derivatives`` the model stores its shared values and their
+    tangents (``swingup.systems.storing``): forward and reverse mode give the numbers they
+    give outside it, and the context is left on the way out."""
+    dynamics = Discretization(CartDoublePendulum(), 0.05, "rk4", 2)
+    zs = jnp.asarray(np.random.default_rng(2).normal(size=(5, 7)))
+
+    def derivatives():
+        def step(z):  # a new function each time: no trace is reused from a cache
+            return dynamics.step(z[:6], z[6:])
+
+        return (
+            jax.vmap(jax.jacfwd(step))(zs),
+            jax.vmap(jax.grad(lambda z: jnp.sum(step(z) ** 2)))(zs),
+            jax.vmap(lambda z: step_derivatives(dynamics, z[:6], z[6:]))(zs),
+        )
+
+    def barriers():
+        return str(jax.make_jaxpr(lambda: derivatives())()).count("optimization_barrier")
+
+    with batched_derivatives():
+        inside, barriers_inside = derivatives(), barriers()
+    assert not storing._IN_BATCHED_DERIVATIVES.get()
+    outside = derivatives()
+    assert barriers_inside > barriers()  # the tangents are stored inside only
+    for a, b in zip(jax.tree.leaves(inside), jax.tree.leaves(outside), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)

@@ -61,6 +61,7 @@ from swingup.solvers.derivatives import step_derivatives
 from swingup.solvers.small_linalg import mm
 from swingup.solvers.small_linalg import solve as small_solve
 from swingup.status import Status
+from swingup.systems.storing import batched_derivatives
 
 TENSOR_METHODS = ("in_sweep", "batched")
 
@@ -188,11 +189,12 @@ def linearize(
         return problem.cost.stage(*_split(z, n))
 
     zs = jnp.concatenate([xs[:-1], us], axis=1)
-    if tensor:
-        f_z, f_zz = jax.vmap(lambda x, u: step_derivatives(problem.dynamics, x, u))(xs[:-1], us)
-        f_z = f_z if jacobians else None
-    else:
-        f_zz, f_z = None, jax.vmap(jax.jacfwd(step_z))(zs) if jacobians else None
+    with batched_derivatives():  # the model's stored values are stored here too
+        if tensor:
+            f_z, f_zz = jax.vmap(lambda x, u: step_derivatives(problem.dynamics, x, u))(xs[:-1], us)
+            f_z = f_z if jacobians else None
+        else:
+            f_zz, f_z = None, jax.vmap(jax.jacfwd(step_z))(zs) if jacobians else None
     l_z = jax.vmap(jax.grad(stage_z))(zs)
     l_zz = jax.vmap(jax.hessian(stage_z))(zs)
     return _Derivatives(

@@ -35,9 +35,9 @@ from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
-from jax.custom_batching import custom_vmap
 
 from swingup.errors import ConfigError
+from swingup.systems.storing import stored
 from swingup.systems.trig import sincos
 
 PHYSICAL_PARAMETERS = ("m0", "m1", "m2", "L1", "L2", "g")
@@ -53,52 +53,6 @@ def _check_positive(name: str, value) -> None:
         return  # batched (array-valued) parameters are checked by whoever built them
     if not math.isfinite(v) or v <= 0.0:
         raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
-
-
-def _stored(*values):
-    """``values`` (arrays of one shape, each keeping its dtype), computed once and stored
-    for several readers when batched (``vmap``) and not differentiated; unchanged
-    otherwise.
-
-    XLA:CPU emits a fused stack one component at a time, each component with its own copy
-    of everything it depends on: the three accelerations of ``ode`` each recomputed all
-    four sines and cosines and the terms of the 3x3 solve, three quarters of the time of
-    MPPI's rollouts (``vmap`` over samples).  Stacked behind an optimization barrier, the
-    values get a kernel of their own whose output the readers load (without the barrier
-    XLA fuses the stack into its readers again).  MPPI's step at K = 4096, H = 50, float32
-    took 0.84x the time on the development CPU (its rollouts 0.74x).  Under
-    differentiation nothing is stored: with the primal values stored there, the `default`
-    preset's DDP step (its batched tensor) took 1.3-1.9x as long, and with the tangents
-    stored too, iLQR's and DDP's compiles took 0.3-0.7 s longer, past 2 s
-    (benchmarks/RESULTS.md, session 12).  The values are unchanged up to rounding
-    (multiply-adds contracted differently)."""
-    return _store(values)
-
-
-@jax.custom_jvp
-@custom_vmap
-def _store(values):
-    return values
-
-
-@_store.def_vmap
-def _store_batched(axis_size, in_batched, values):
-    (batched,) = in_batched
-    whole = [
-        v if b else jnp.broadcast_to(v, (axis_size, *jnp.shape(v)))
-        for v, b in zip(values, batched, strict=True)
-    ]
-    # the stack promotes to one dtype; each value goes back to its own (a float32 state
-    # with a float64 parameter mixes them, and storing must not widen a value)
-    stacked = jax.lax.optimization_barrier(jnp.stack(whole))
-    stored = tuple(stacked[i].astype(jnp.result_type(v)) for i, v in enumerate(values))
-    return stored, tuple(True for _ in values)
-
-
-@_store.defjvp
-def _store_jvp(primals, tangents):
-    (values,), (dvalues,) = primals, tangents
-    return values, dvalues  # nothing stored under differentiation (``_stored``)
 
 
 def _solve_sym3(a, b, c, d, e, f, r0, r1, r2):
@@ -165,12 +119,13 @@ class CartDoublePendulum:
         return d1, d2, d3, d4, d5, d6, f1, f2
 
     @staticmethod
-    def _trig(x: jax.Array, stored: bool = False):
+    def _trig(x: jax.Array, store: bool = False):
         """(sin, cos) of th1, th2 and th1 - th2, the last from the difference formulas
-        (with ``stored``, those of th1 and th2 computed once, ``_stored``)."""
+        (with ``store``, those of th1 and th2 computed once and stored,
+        ``swingup.systems.storing``)."""
         s1, c1, s2, c2 = (*sincos(x[2]), *sincos(x[4]))
-        if stored:
-            s1, c1, s2, c2 = _stored(s1, c1, s2, c2)
+        if store:
+            s1, c1, s2, c2 = stored(s1, c1, s2, c2)
         return (s1, c1), (s2, c2), (s1 * c2 - c1 * s2, c1 * c2 + s1 * s2)
 
     def mass_matrix(self, x: jax.Array) -> jax.Array:
@@ -186,19 +141,19 @@ class CartDoublePendulum:
         inverse.  Written in scalars with cos(th1 - th2), sin(th1 - th2) from the angle
         difference formulas: four transcendentals per call (``sincos``, vectorised under
         ``vmap``).  Under ``vmap`` the sines and cosines, then D's off-diagonal entries and
-        the right-hand side, are computed once and stored (``_stored``), and the three
-        accelerations read them.
+        the right-hand side, are computed once and stored (``swingup.systems.storing``),
+        and the three accelerations read them.
         """
         x = jnp.asarray(x)
         force = jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,))[0]
         d1, d2, d3, d4, d5, d6, f1, f2 = self._coefficients()
         th1_d, th2_d = x[3], x[5]
-        (s1, c1), (s2, c2), (s12, c12) = self._trig(x, stored=True)
+        (s1, c1), (s2, c2), (s12, c12) = self._trig(x, store=True)
         w1, w2 = th1_d**2, th2_d**2
         r0 = force + d2 * s1 * w1 + d3 * s2 * w2  # H u - C q_d - G, row by row
         r1 = f1 * s1 - d5 * s12 * w2
         r2 = f2 * s2 + d5 * s12 * w1
-        b, c, e, r0, r1, r2 = _stored(d2 * c1, d3 * c2, d5 * c12, r0, r1, r2)
+        b, c, e, r0, r1, r2 = stored(d2 * c1, d3 * c2, d5 * c12, r0, r1, r2)
         p_dd, th1_dd, th2_dd = _solve_sym3(d1, b, c, d4, e, d6, r0, r1, r2)
         return jnp.stack([x[1], p_dd, th1_d, th1_dd, th2_d, th2_dd])
 
