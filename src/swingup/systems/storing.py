@@ -10,14 +10,17 @@ its readers again).  MPPI's step at K = 4096, H = 50, float32 took 0.84x the tim
 development CPU (its rollouts 0.74x).  Unbatched, the values pass unchanged.
 
 Under differentiation the values are stored only inside ``batched_derivatives()``, the
-context in which ``ddp.linearize`` takes the derivatives of the model at all knots at
-once: the primal values as above, and their tangents behind a barrier too.  There the
-`default` preset's DDP and iLQR steps took 0.66x the time and `paper` iLQR 0.85-0.88x,
-for 10-20 % longer compiles (benchmarks/RESULTS.md, session 16).  Elsewhere nothing is
-stored under differentiation: the in-sweep Hessian of full DDP (forward over reverse at
-one knot) took 1.8x as long with the tangents behind a barrier, and storing the primal
-values alone, or the tangents alone, made the batched derivatives slower (session 16;
-the primal values alone 1.3-1.9x in session 12).
+context in which ``ddp.linearize`` takes the model's Jacobians at all knots at once
+(iLQR): the primal values as above, and their tangents behind a barrier too.  There the
+iLQR step took 0.64x the time for the `default` preset and 0.82-0.94x for `paper`
+(pinned to one core; unpinned 0.64-0.76x and 0.86x), for 10-20 % longer compiles
+(benchmarks/RESULTS.md, session 16).  Elsewhere nothing is stored under differentiation.
+Full DDP's batched tensor (``swingup.solvers.derivatives``) ran 0.65-0.76x as long with
+it pinned to one core, but 1.12-1.13x as long on both cores, where XLA splits its larger
+kernels between them; the in-sweep Hessian (forward over reverse at one knot) took 1.8x
+as long with the tangents behind a barrier; and storing the primal values alone, or the
+tangents alone, made the batched derivatives slower (session 16; the primal values alone
+1.3-1.9x in session 12).
 
 The values are unchanged up to rounding (multiply-adds contracted differently).
 """
