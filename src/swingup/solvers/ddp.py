@@ -193,7 +193,7 @@ def linearize(
         f_z, f_zz = jax.vmap(lambda x, u: step_derivatives(problem.dynamics, x, u))(xs[:-1], us)
         f_z = f_z if jacobians else None
     else:
-        with batched_derivatives():  # the model's shared values stored here too
+        with batched_derivatives():  # the model's shared terms stored (systems.storing)
             f_zz, f_z = None, jax.vmap(jax.jacfwd(step_z))(zs) if jacobians else None
     l_z = jax.vmap(jax.grad(stage_z))(zs)
     l_zz = jax.vmap(jax.hessian(stage_z))(zs)

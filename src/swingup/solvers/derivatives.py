@@ -24,8 +24,8 @@ preset: RK4, 2 substeps, H = 40):
 
 The ``default`` preset's DDP step: 315 -> 218 kernels, tracing 1.45 -> 1.15 s, XLA's
 compile unchanged (fewer but larger kernels), and 0.72-0.74x the time per warm step
-pinned to one core, 0.85x on both (benchmarks/RESULTS.md, session 16).  The numbers are ``jacfwd``'s up to rounding
-(``tests/test_derivatives.py``).
+pinned to one core, 0.85x on both (benchmarks/RESULTS.md, session 16).  The numbers are
+``jacfwd``'s up to rounding (``tests/test_derivatives.py``).
 """
 
 from __future__ import annotations
