@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -111,6 +113,49 @@ def test_derivative_barrier_changes_no_value_or_derivative(default_model, name, 
     monkeypatch.setattr(integrators, "derivative", lambda system, x, u: system.ode(x, u))
     for got, plain in zip(with_barrier, results(), strict=True):
         np.testing.assert_allclose(got, plain, rtol=1e-12, atol=1e-12)
+
+
+def test_rk4_derivatives_through_the_stage_loop_equal_the_formulas(default_model, rng):
+    """``rk4`` takes its derivatives from a loop over its four stages: forward and reverse
+    Jacobians, second derivatives (forward over forward, forward over reverse) and the
+    derivatives in dt and the model's parameters equal those of the written-out formula;
+    the loop's step is the formula's up to rounding (XLA contracts multiply-adds its own way)."""
+    from swingup.systems.integrators import _rk4_formula, _rk4_stage_loop
+
+    n = default_model.state_dim
+    zs = jnp.asarray(np.concatenate([random_states(rng, 8), rng.uniform(-5, 5, (8, 1))], axis=1))
+    w = jnp.asarray(rng.normal(size=n))
+
+    def with_m1(m1):
+        return dataclasses.replace(default_model, m1=m1)
+
+    def derivatives(method):
+        def step_z(z, model=default_model, dt=0.05):
+            return method(model, z[:n], z[n:], dt)
+
+        return (
+            jax.vmap(jax.jacfwd(step_z))(zs),
+            jax.vmap(jax.jacrev(step_z))(zs),
+            jax.vmap(jax.jacfwd(jax.jacfwd(step_z)))(zs),
+            jax.vmap(jax.hessian(lambda z: w @ step_z(z)))(zs),
+            jax.vmap(jax.jacfwd(lambda z: step_z(z, dt=0.04), argnums=0))(zs),
+            jax.vmap(jax.grad(lambda z, dt: w @ step_z(z, dt=dt), argnums=1), (0, None))(zs, 0.04),
+            jax.vmap(jax.grad(lambda z, m1: w @ step_z(z, model=with_m1(m1)), 1), (0, None))(
+                zs, 0.3
+            ),
+        )
+
+    got, expected = derivatives(rk4), derivatives(_rk4_formula)
+    for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(expected), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11)
+    for z in zs:
+        x, u = z[:n], z[n:]
+        np.testing.assert_allclose(
+            jax.jit(_rk4_stage_loop)(default_model, x, u, 0.05),
+            jax.jit(rk4)(default_model, x, u, 0.05),
+            rtol=1e-14,
+            atol=1e-14,
+        )
 
 
 # ---- convergence order ------------------------------------------------------------------

@@ -8,16 +8,30 @@ any system object with an ``ode(x, u)`` method (semi-implicit Euler also needs
 the system's parameters and ``dt`` are traced data, the integrator and the number of
 substeps are static.  The same class serves as a controller's coarse internal model
 (one RK4 step of 50 ms) and as an accurate plant (many substeps per control interval).
+
+RK4 is evaluated as written, four model evaluations in a row, but differentiated through
+a loop over its four stages (a custom JVP, ``_rk4_stage_loop``): XLA then compiles the
+model's derivative code once instead of four times, in every Jacobian, Hessian and tensor
+of a solver.  The ``default`` preset (RK4 x 2) compiled its iLQR step in 2.7-2.9 instead
+of 4.1-4.3 s and its DDP step in 3.5-4.2 instead of 5.3-6.4 s.  The price is in the
+steps: a loop is one kernel on one core and a few of XLA's optimisations stop at its
+boundary.  iLQR's Jacobians with two substeps took 1.23x as long (1.01x with one), its
+step 1.14x pinned to one core; DDP's step 0.91x pinned but 1.14x on both cores, where
+XLA had split the straight-line tensor code between them (benchmarks/RESULTS.md,
+session 17).  Primal steps (rollouts, MPPI, the plant) are unchanged: a loop there made
+iLQR's step 1.2x as long.  The values are the formula's up to rounding.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import jax
 import jax.numpy as jnp
+from jax.custom_derivatives import SymbolicZero
 
 from swingup.errors import ConfigError
 
@@ -58,12 +72,64 @@ def semi_implicit_euler(system, x, u, dt):
 
 
 def rk4(system, x, u, dt):
-    """Classical fourth-order Runge-Kutta with u held constant (zero-order hold)."""
+    """Classical fourth-order Runge-Kutta with u held constant (zero-order hold).
+
+    Evaluated as written, differentiated through a loop over its stages (module
+    docstring)."""
+    leaves, treedef = jax.tree.flatten(system)
+    return _rk4_flat(treedef, leaves, x, u, dt)
+
+
+def _rk4_formula(system, x, u, dt):
     k1 = derivative(system, x, u)
     k2 = derivative(system, x + 0.5 * dt * k1, u)
     k3 = derivative(system, x + 0.5 * dt * k2, u)
     k4 = derivative(system, x + dt * k3, u)
     return x + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def _rk4_stage_loop(system, x, u, dt):
+    """``rk4`` as a loop over its four stages, the same arithmetic in the same order.
+
+    The loop carries k and the weighted sum k1 + 2 k2 + 2 k3 + k4 stacked in one array:
+    as two arrays, XLA gave them different layouts and computed k twice per stage."""
+    nodes = jnp.array([0.0, 0.5, 0.5, 1.0], dtype=x.dtype)
+    weights = jnp.array([1.0, 2.0, 2.0, 1.0], dtype=x.dtype)
+
+    def stage(i, carry):
+        k = derivative(system, x + nodes[i] * dt * carry[0], u)
+        return jnp.stack([k, carry[1] + weights[i] * k])
+
+    carry = jax.lax.fori_loop(0, 4, stage, jnp.zeros((2, *x.shape), x.dtype))
+    return x + dt / 6.0 * carry[1]
+
+
+# The system goes in as its leaves: a tangent system (zero masses) would fail its checks.
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
+def _rk4_flat(treedef, leaves, x, u, dt):
+    return _rk4_formula(treedef.unflatten(leaves), x, u, dt)
+
+
+@functools.partial(_rk4_flat.defjvp, symbolic_zeros=True)
+def _rk4_flat_jvp(treedef, primals, tangents):
+    """The stage loop's JVP along the perturbed inputs only: a zero tangent (the model's
+    parameters, dt) would otherwise be carried through every operation."""
+    flat, structure = jax.tree.flatten(primals)
+    flat_tangents = jax.tree.leaves(tangents, is_leaf=_is_zero)
+    moved = [i for i, t in enumerate(flat_tangents) if not _is_zero(t)]
+
+    def loop(*perturbed):
+        values = list(flat)
+        for i, value in zip(moved, perturbed, strict=True):
+            values[i] = value
+        leaves, x, u, dt = structure.unflatten(values)
+        return _rk4_stage_loop(treedef.unflatten(leaves), x, u, dt)
+
+    return jax.jvp(loop, [flat[i] for i in moved], [flat_tangents[i] for i in moved])
+
+
+def _is_zero(tangent) -> bool:
+    return isinstance(tangent, SymbolicZero)
 
 
 INTEGRATORS = {"euler": euler, "semi_implicit_euler": semi_implicit_euler, "rk4": rk4}
