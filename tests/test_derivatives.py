@@ -43,11 +43,14 @@ def test_pairs_give_jacfwd_of_jacfwd(shape):
 )
 def test_chain_rule_through_substeps_gives_jacfwd_of_the_step(integrator, substeps):
     dynamics = Discretization(CartDoublePendulum(), 0.05, integrator, substeps)
-    f_z, f_zz = jax.jit(lambda x, u: step_derivatives(dynamics, x, u))(X, U)
-    ref_z, ref_zz = _reference(lambda z: dynamics.step(z[:6], z[6:]), jnp.concatenate([X, U]))
-    np.testing.assert_allclose(f_z, ref_z, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(f_zz, ref_zz, rtol=1e-10, atol=1e-10)
-    np.testing.assert_allclose(f_zz, jnp.swapaxes(f_zz, 1, 2), rtol=1e-13, atol=1e-13)
+    xs, us = jnp.stack([X, -0.5 * X, X[::-1]]), jnp.stack([U, -U, 2 * U])  # three knots
+    f_z, f_zz = jax.jit(lambda x, u: step_derivatives(dynamics, x, u))(xs, us)
+    for k in range(3):
+        z = jnp.concatenate([xs[k], us[k]])
+        ref_z, ref_zz = _reference(lambda z: dynamics.step(z[:6], z[6:]), z)
+        np.testing.assert_allclose(f_z[k], ref_z, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(f_zz[k], ref_zz, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(f_zz, jnp.swapaxes(f_zz, 2, 3), rtol=1e-13, atol=1e-13)
 
 
 def test_tensor_matches_central_differences_of_the_jacobian():
@@ -58,7 +61,7 @@ def test_tensor_matches_central_differences_of_the_jacobian():
     differenced = np.stack(
         [(jac(z + eps * e) - jac(z - eps * e)) / (2 * eps) for e in np.eye(7)], axis=-1
     )
-    _, f_zz = step_derivatives(dynamics, X, U)
+    f_zz = step_derivatives(dynamics, X[None], U[None])[1][0]
     np.testing.assert_allclose(f_zz, differenced, rtol=1e-6, atol=1e-6)
 
 
@@ -67,7 +70,7 @@ def test_other_dynamics_are_differentiated_as_a_whole():
     linear = LinearSystem(
         jnp.asarray(rng.normal(size=(3, 3))), jnp.asarray(rng.normal(size=(3, 2)))
     )
-    f_z, f_zz = step_derivatives(linear, jnp.ones(3), jnp.ones(2))
+    f_z, f_zz = (a[0] for a in step_derivatives(linear, jnp.ones((1, 3)), jnp.ones((1, 2))))
     np.testing.assert_allclose(f_z, jnp.concatenate([linear.A, linear.B], axis=1), atol=1e-15)
     np.testing.assert_array_equal(f_zz, np.zeros((3, 5, 5)))
 
@@ -86,7 +89,7 @@ def test_storing_under_batched_derivatives_changes_no_number():
         return (
             jax.vmap(jax.jacfwd(step))(zs),
             jax.vmap(jax.grad(lambda z: jnp.sum(step(z) ** 2)))(zs),
-            jax.vmap(lambda z: step_derivatives(dynamics, z[:6], z[6:]))(zs),
+            step_derivatives(dynamics, zs[:, :6], zs[:, 6:]),
         )
 
     def barriers():

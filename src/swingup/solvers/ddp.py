@@ -190,7 +190,7 @@ def linearize(
 
     zs = jnp.concatenate([xs[:-1], us], axis=1)
     if tensor:
-        f_z, f_zz = jax.vmap(lambda x, u: step_derivatives(problem.dynamics, x, u))(xs[:-1], us)
+        f_z, f_zz = step_derivatives(problem.dynamics, xs[:-1], us)
         f_z = f_z if jacobians else None
     else:
         with batched_derivatives():  # the model's shared terms stored (systems.storing)

@@ -63,28 +63,41 @@ def jacobian_and_hessian(
     return f_z, f_zz
 
 
-def step_derivatives(dynamics, x: jax.Array, u: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """(F_z (n, n+m), F_zz (n, n+m, n+m)) of ``dynamics.step`` at (x, u), z = (x, u).
+def step_derivatives(dynamics, xs: jax.Array, us: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(F_z (B, n, n+m), F_zz (B, n, n+m, n+m)) of ``dynamics.step`` at B knots
+    ``xs`` (B, n), ``us`` (B, m), z = (x, u).
 
     A ``Discretization`` with substeps goes through them by the chain rule (module
     docstring), each substep's derivatives by ``jacobian_and_hessian``; any other dynamics
-    is differentiated as a whole."""
-    n, m = x.shape[0], u.shape[0]
+    is differentiated as a whole.  The substeps are a loop over all knots at once, with
+    ``vmap`` inside it: ``vmap`` of the loop would batch its (long) body once more at
+    every round of the loop's fixpoint on which values are batched."""
+    n, m = xs.shape[-1], us.shape[-1]
     if not (isinstance(dynamics, Discretization) and dynamics.substeps > 1):
-        return jacobian_and_hessian(lambda z: dynamics.step(z[:n], z[n:]), jnp.concatenate([x, u]))
-    control_rows = jnp.eye(m, n + m, k=n, dtype=x.dtype)
+        whole = lambda z: jacobian_and_hessian(lambda z: dynamics.step(z[:n], z[n:]), z)  # noqa: E731
+        return jax.vmap(whole)(jnp.concatenate([xs, us], axis=-1))
+
+    def substep_derivatives(x, u):
+        return jacobian_and_hessian(
+            lambda w: dynamics.substep(w[:n], w[n:]), jnp.concatenate([x, u])
+        )
+
+    control_rows = jnp.broadcast_to(jnp.eye(m, n + m, k=n, dtype=xs.dtype), (xs.shape[0], m, n + m))
 
     def substep(_, carry):
         x, x_z, x_zz = carry
-        g_w, g_ww = jacobian_and_hessian(
-            lambda w: dynamics.substep(w[:n], w[n:]), jnp.concatenate([x, u])
+        g_w, g_ww = jax.vmap(substep_derivatives)(x, us)
+        w_z = jnp.concatenate([x_z, control_rows], axis=1)  # dw/dz for w = (x, u)
+        x_zz = jnp.einsum("baij,bip,bjq->bapq", g_ww, w_z, w_z) + jnp.einsum(
+            "bai,bipq->bapq", g_w[:, :, :n], x_zz
         )
-        w_z = jnp.concatenate([x_z, control_rows])  # dw/dz for w = (x, u)
-        x_zz = jnp.einsum("aij,ip,jq->apq", g_ww, w_z, w_z) + jnp.einsum(
-            "ai,ipq->apq", g_w[:, :n], x_zz
-        )
-        return dynamics.substep(x, u), g_w @ w_z, x_zz
+        return jax.vmap(dynamics.substep)(x, us), jnp.einsum("baj,bjq->baq", g_w, w_z), x_zz
 
-    start = (x, jnp.eye(n, n + m, dtype=x.dtype), jnp.zeros((n, n + m, n + m), x.dtype))
+    B = xs.shape[0]
+    start = (
+        xs,
+        jnp.broadcast_to(jnp.eye(n, n + m, dtype=xs.dtype), (B, n, n + m)),
+        jnp.zeros((B, n, n + m, n + m), xs.dtype),
+    )
     _, f_z, f_zz = jax.lax.fori_loop(0, dynamics.substeps, substep, start)
     return f_z, f_zz
