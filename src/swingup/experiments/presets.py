@@ -59,11 +59,11 @@ def default() -> Config:
       (a warm step needs 2-5), and a small random initial plan (uniform +-1 N) at step 0:
       exactly at the hanging equilibrium with zero controls the gradient vanishes by
       symmetry and the solver would never leave it.  Full DDP's tensor term is the
-      batched F_zz: with RK4 x 2 the in-sweep Hessian makes the median step 3.4x faster
-      (3.8 -> 1.1 ms) but compiles 1.0-1.4 s longer (session 10, one core: 10.7-11.0
-      against 9.6-9.7 s), 4 ms is far inside the 50 ms control period, and the
-      robustness sweeps were run with the batched tensor (``--set ddp.tensor=in_sweep``
-      for the faster step).
+      batched F_zz: with RK4 x 2 the in-sweep Hessian makes the median step faster
+      (session 17: 1.4 against 2.2-2.3 ms) but compiles 2 s longer (6.0 against
+      3.5-3.8 s), 2 ms is far inside the 50 ms control period, and the robustness
+      sweeps were run with the batched tensor (``--set ddp.tensor=in_sweep`` for the
+      faster step).
     - MPPI (what FINDINGS.md and our sweeps found to work): a 0.75 s horizon whose
       terminal cost is the Riccati value of the LQR at the top (a long sampled open-loop
       plan cannot even balance: the fast pole ~10 rad/s makes it too noisy); an energy
