@@ -158,6 +158,30 @@ def test_rk4_derivatives_through_the_stage_loop_equal_the_formulas(default_model
         )
 
 
+def test_rk4_derivatives_with_mixed_precision_and_a_plain_system(default_model):
+    """A float32 state with float64 parameters or dt promotes to float64 as the formula
+    does (equal to float32 rounding), and a system that is not a pytree of arrays is
+    differentiated through the formula."""
+    from swingup.systems.integrators import _rk4_formula
+
+    x32, u32 = jnp.ones(6, jnp.float32), jnp.ones(1, jnp.float32)
+    model64 = dataclasses.replace(default_model, m1=jnp.float64(0.1))
+    for model, dt in ((model64, 0.05), (default_model, jnp.float64(0.05))):
+        got = jax.jacfwd(lambda x, m=model, dt=dt: rk4(m, x, u32, dt))(x32)
+        expected = jax.jacfwd(lambda x, m=model, dt=dt: _rk4_formula(m, x, u32, dt))(x32)
+        assert got.dtype == expected.dtype == jnp.float64
+        # the loop's first stage sees the promoted state, the formula's the float32 one
+        np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
+
+    class Plain:  # not a pytree: a leaf that is no array
+        def ode(self, x, u):
+            return -2.0 * x + u[0]
+
+    x = jnp.ones(3)
+    jac = jax.jacfwd(lambda x: rk4(Plain(), x, jnp.ones(1), 0.1))(x)
+    np.testing.assert_allclose(jac, np.eye(3) * float(rk4(Plain(), x, jnp.zeros(1), 0.1)[0]))
+
+
 # ---- convergence order ------------------------------------------------------------------
 
 T_FINAL = 0.4

@@ -7,9 +7,11 @@ preset: RK4, 2 substeps, H = 40):
 - *Tracing*: the substeps are a ``fori_loop``, and differentiating and batching a loop
   re-traces its body at every level of transformation (forward-over-forward, then
   ``vmap`` over the knots): 2.5 of the 3.25 s of the DDP step's trace under cProfile.
-  ``step_derivatives`` differentiates one substep G, which has no loop inside, and
-  carries the derivatives through the substeps itself, in a loop that is not
-  transformed.  With w = (x, u) and W = dw/dz = [[dx/dz], [0 I]] (z = (x0, u)):
+  ``step_derivatives`` differentiates one substep G, which has no loop over substeps
+  inside (RK4's derivatives go through its own, short loop over four stages,
+  ``swingup.systems.integrators``), and carries the derivatives through the substeps
+  itself, in a loop that is not transformed.  With w = (x, u) and
+  W = dw/dz = [[dx/dz], [0 I]] (z = (x0, u)):
 
       dx'/dz = G_w W,      d2x'/dz2 = G_ww[W, W] + G_x d2x/dz2.
 

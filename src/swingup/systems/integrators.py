@@ -32,6 +32,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 from jax.custom_derivatives import SymbolicZero
+from jax.extend.core import valid_jaxtype
 
 from swingup.errors import ConfigError
 
@@ -75,8 +76,11 @@ def rk4(system, x, u, dt):
     """Classical fourth-order Runge-Kutta with u held constant (zero-order hold).
 
     Evaluated as written, differentiated through a loop over its stages (module
-    docstring)."""
+    docstring); a system that is not a pytree of arrays is differentiated through the
+    written-out formula."""
     leaves, treedef = jax.tree.flatten(system)
+    if not all(valid_jaxtype(leaf) for leaf in leaves):
+        return _rk4_formula(system, x, u, dt)
     return _rk4_flat(treedef, leaves, x, u, dt)
 
 
@@ -92,15 +96,18 @@ def _rk4_stage_loop(system, x, u, dt):
     """``rk4`` as a loop over its four stages, the same arithmetic in the same order.
 
     The loop carries k and the weighted sum k1 + 2 k2 + 2 k3 + k4 stacked in one array:
-    as two arrays, XLA gave them different layouts and computed k twice per stage."""
-    nodes = jnp.array([0.0, 0.5, 0.5, 1.0], dtype=x.dtype)
-    weights = jnp.array([1.0, 2.0, 2.0, 1.0], dtype=x.dtype)
+    as two arrays, XLA gave them different layouts and computed k twice per stage.  The
+    carry has the dtype the formula's stages have (a float32 state with float64
+    parameters or dt promotes, as in the formula)."""
+    dtype = jnp.result_type(x, dt, jax.eval_shape(system.ode, x, u).dtype)
+    nodes = jnp.array([0.0, 0.5, 0.5, 1.0], dtype=dtype)
+    weights = jnp.array([1.0, 2.0, 2.0, 1.0], dtype=dtype)
 
     def stage(i, carry):
         k = derivative(system, x + nodes[i] * dt * carry[0], u)
         return jnp.stack([k, carry[1] + weights[i] * k])
 
-    carry = jax.lax.fori_loop(0, 4, stage, jnp.zeros((2, *x.shape), x.dtype))
+    carry = jax.lax.fori_loop(0, 4, stage, jnp.zeros((2, *x.shape), dtype))
     return x + dt / 6.0 * carry[1]
 
 
