@@ -16,7 +16,7 @@ of a solver.  The ``default`` preset (RK4 x 2) compiled its iLQR step in 2.7-2.9
 of 4.1-4.3 s and its DDP step in 3.5-4.2 instead of 5.3-6.4 s.  The price is in the
 steps: a loop is one kernel on one core and a few of XLA's optimisations stop at its
 boundary.  iLQR's Jacobians with two substeps took 1.23x as long (1.01x with one), its
-step 1.14x pinned to one core; DDP's step 0.91x pinned but 1.14x on both cores, where
+step 1.14x pinned to one core; DDP's step 0.91x pinned but 1.14-1.3x on both cores, where
 XLA had split the straight-line tensor code between them (benchmarks/RESULTS.md,
 session 17).  Primal steps (rollouts, MPPI, the plant) are unchanged: a loop there made
 iLQR's step 1.2x as long.  The values are the formula's up to rounding.
