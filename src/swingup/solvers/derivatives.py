@@ -84,7 +84,8 @@ def step_derivatives(dynamics, xs: jax.Array, us: jax.Array) -> tuple[jax.Array,
             lambda w: dynamics.substep(w[:n], w[n:]), jnp.concatenate([x, u])
         )
 
-    control_rows = jnp.broadcast_to(jnp.eye(m, n + m, k=n, dtype=xs.dtype), (xs.shape[0], m, n + m))
+    B = xs.shape[0]
+    control_rows = jnp.broadcast_to(jnp.eye(m, n + m, k=n, dtype=xs.dtype), (B, m, n + m))
 
     def substep(_, carry):
         x, x_z, x_zz = carry
@@ -95,7 +96,6 @@ def step_derivatives(dynamics, xs: jax.Array, us: jax.Array) -> tuple[jax.Array,
         )
         return jax.vmap(dynamics.substep)(x, us), jnp.einsum("baj,bjq->baq", g_w, w_z), x_zz
 
-    B = xs.shape[0]
     start = (
         xs,
         jnp.broadcast_to(jnp.eye(n, n + m, dtype=xs.dtype), (B, n, n + m)),
