@@ -31,9 +31,10 @@ def test_pairs_give_jacfwd_of_jacfwd(shape):
         return jnp.sin(weights @ z) * jnp.prod(z) + jnp.exp(0.3 * z[0] * z[3])
 
     z = jnp.array([0.3, -1.1, 0.8, 0.5])
-    f_z, f_zz = jax.jit(lambda z: jacobian_and_hessian(f, z))(z)
+    value, f_z, f_zz = jax.jit(lambda z: jacobian_and_hessian(f, z))(z)
     ref_z, ref_zz = _reference(f, z)
     assert f_z.shape == (*shape, 4) and f_zz.shape == (*shape, 4, 4)
+    np.testing.assert_allclose(value, f(z), rtol=1e-15)
     np.testing.assert_allclose(f_z, ref_z, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(f_zz, ref_zz, rtol=1e-12, atol=1e-12)
 

@@ -24,6 +24,11 @@ preset: RK4, 2 substeps, H = 40):
   so all second-order tangents have one shape; and with the chain rule every substep
   starts from the unit directions, constants XLA folds into the arithmetic.
 
+The lanes also give the substep's value (the primal values their JVPs carry anyway), and
+the next substep starts from it: evaluating the substep apart as well compiled eight more
+kernels (its four model evaluations, batched); without them the ``default`` DDP step
+compiles in 2.9-3.1 instead of 3.7-4.2 s (session 18; the step's time unchanged).
+
 The ``default`` preset's DDP step: 315 -> 218 kernels, tracing 1.45 -> 1.15 s, XLA's
 compile unchanged (fewer but larger kernels), and 0.72-0.74x the time per warm step
 pinned to one core, 0.85x on both (benchmarks/RESULTS.md, session 16).  The numbers are
@@ -43,26 +48,29 @@ from swingup.systems.integrators import Discretization
 
 def jacobian_and_hessian(
     f: Callable[[jax.Array], jax.Array], z: jax.Array
-) -> tuple[jax.Array, jax.Array]:
-    """(F_z (*out, n), F_zz (*out, n, n)) of ``f`` at the vector ``z`` (n,).
+) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """(F (*out), F_z (*out, n), F_zz (*out, n, n)) of ``f`` at the vector ``z`` (n,).
 
     Lane (i, j), i <= j, is ``jvp`` along e_j of ``jvp`` along e_i: it gives F_z e_i and
-    e_i^T F_zz e_j.  The diagonal lanes give F_z's columns, so the Jacobian comes free.
+    e_i^T F_zz e_j.  The diagonal lanes give F_z's columns, so the Jacobian comes free, and
+    so does the value, which is the same in every lane.
     """
     n = z.shape[0]
     rows, cols = np.triu_indices(n)
     eye = np.eye(n)
 
     def lane(a, b):
-        (_, along_a), (_, second) = jax.jvp(lambda z: jax.jvp(f, (z,), (a,)), (z,), (b,))
-        return along_a, second
+        (value, along_a), (_, second) = jax.jvp(lambda z: jax.jvp(f, (z,), (a,)), (z,), (b,))
+        return value, along_a, second
 
-    along, second = jax.vmap(lane)(jnp.asarray(eye[rows], z.dtype), jnp.asarray(eye[cols], z.dtype))
+    value, along, second = jax.vmap(lane, out_axes=(None, 0, 0))(
+        jnp.asarray(eye[rows], z.dtype), jnp.asarray(eye[cols], z.dtype)
+    )
     pair = np.zeros((n, n), dtype=int)
     pair[rows, cols] = pair[cols, rows] = np.arange(rows.size)
     f_z = jnp.moveaxis(along[np.diag(pair)], 0, -1)
     f_zz = jnp.moveaxis(second[pair.ravel()].reshape(n, n, *second.shape[1:]), (0, 1), (-2, -1))
-    return f_z, f_zz
+    return value, f_z, f_zz
 
 
 def step_derivatives(dynamics, xs: jax.Array, us: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -76,7 +84,7 @@ def step_derivatives(dynamics, xs: jax.Array, us: jax.Array) -> tuple[jax.Array,
     every round of the loop's fixpoint on which values are batched."""
     n, m = xs.shape[-1], us.shape[-1]
     if not (isinstance(dynamics, Discretization) and dynamics.substeps > 1):
-        whole = lambda z: jacobian_and_hessian(lambda z: dynamics.step(z[:n], z[n:]), z)  # noqa: E731
+        whole = lambda z: jacobian_and_hessian(lambda z: dynamics.step(z[:n], z[n:]), z)[1:]  # noqa: E731
         return jax.vmap(whole)(jnp.concatenate([xs, us], axis=-1))
 
     def substep_derivatives(x, u):
@@ -89,12 +97,12 @@ def step_derivatives(dynamics, xs: jax.Array, us: jax.Array) -> tuple[jax.Array,
 
     def substep(_, carry):
         x, x_z, x_zz = carry
-        g_w, g_ww = jax.vmap(substep_derivatives)(x, us)
+        x_next, g_w, g_ww = jax.vmap(substep_derivatives)(x, us)
         w_z = jnp.concatenate([x_z, control_rows], axis=1)  # dw/dz for w = (x, u)
         x_zz = jnp.einsum("baij,bip,bjq->bapq", g_ww, w_z, w_z) + jnp.einsum(
             "bai,bipq->bapq", g_w[:, :, :n], x_zz
         )
-        return jax.vmap(dynamics.substep)(x, us), jnp.einsum("baj,bjq->baq", g_w, w_z), x_zz
+        return x_next, jnp.einsum("baj,bjq->baq", g_w, w_z), x_zz
 
     start = (
         xs,
