@@ -351,15 +351,24 @@ def solve(
     H, n, m = problem.horizon, problem.state_dim, problem.control_dim
     reg0 = Regularization.init() if regularization is None else regularization
     us0 = problem.clip(jnp.asarray(us_init, dtype=float).reshape(H, m))
-    xs0 = problem.rollout(x0, us0)
-    cost0 = problem.total_cost(xs0, us0)
-    if xs_init is not None:
+    if xs_init is None:
+        xs0 = problem.rollout(x0, us0)
+        cost0 = problem.total_cost(xs0, us0)
+    else:
+        # The open-loop replay (trip 0, zero gains: u = us0 exactly) and the feedback
+        # rollout (trip 1) as one loop, so that the program has one copy of the rollout.
         K0 = jnp.zeros((H, m, n)) if K_init is None else K_init
-        xs_cl, us_cl, cost_cl = _forward(problem, x0, xs_init, us0, jnp.zeros((H, m)), K0, 0.0)
-        use_cl = jnp.isfinite(cost_cl) & ~(cost_cl > cost0)  # NaN-safe: prefer feedback
-        xs0 = jnp.where(use_cl, xs_cl, xs0)
-        us0 = jnp.where(use_cl, us_cl, us0)
-        cost0 = jnp.where(use_cl, cost_cl, cost0)
+        no_k = jnp.zeros((H, m))
+
+        def candidate(i, best):
+            gains = jnp.where(i == 1, K0, 0.0)
+            rollout = _forward(problem, x0, xs_init, us0, no_k, gains, 0.0)
+            cost = rollout[2]
+            use = (i == 0) | (jnp.isfinite(cost) & ~(cost > best[2]))  # NaN-safe: prefer feedback
+            return jax.tree.map(lambda a, b: jnp.where(use, a, b), rollout, best)
+
+        start = (jnp.zeros((H + 1, n)), us0, jnp.zeros(()))
+        xs0, us0, cost0 = jax.lax.fori_loop(0, 2, candidate, start)
     finite0 = jnp.isfinite(cost0)
     alphas = s.line_search_factor ** jnp.arange(s.line_search_steps)
 
