@@ -51,6 +51,22 @@ def test_wrap_angle_vectorised():
     )
 
 
+def test_wrap_angle_derivatives_are_those_of_the_identity():
+    """The custom rule gives what AD through the floor and the selects gives: 1, then 0."""
+    a = jnp.array([-7.0, -np.pi, -0.3, 0.0, 2.0, np.pi, 9.5, 40.0])
+    np.testing.assert_array_equal(jax.vmap(jax.grad(wrap_angle))(a), np.ones(a.shape))
+    np.testing.assert_array_equal(jax.vmap(jax.hessian(wrap_angle))(a), np.zeros(a.shape))
+    a = a[jnp.abs(jnp.abs(a) - np.pi) > 0.1]  # off the wrap's jumps
+
+    def cost(wrap):
+        return lambda a: jnp.sum(jnp.cos(a) * wrap(a) ** 2)
+
+    rounded = lambda a: a - 2 * np.pi * jnp.round(a / (2 * np.pi))  # noqa: E731
+    np.testing.assert_allclose(
+        jax.grad(cost(wrap_angle))(a), jax.grad(cost(rounded))(a), rtol=1e-13, atol=1e-13
+    )
+
+
 def test_state_error_wraps_only_the_angles():
     x = jnp.array([7.0, 7.0, 7.0, 7.0, -7.0, 7.0])
     e = state_error(x, jnp.zeros(6), (2, 4))

@@ -27,14 +27,26 @@ import jax.numpy as jnp
 from swingup.systems.trig import sincos
 
 
+@jax.custom_jvp
 def wrap_angle(a: jax.Array) -> jax.Array:
     """Wrap angles to [-pi, pi): a - 2 pi floor((a + pi) / 2 pi).
 
     By ``floor`` rather than ``%``: XLA:CPU's floating remainder is a scalar library call
-    per element (about 50x slower here), and MPPI wraps two angles per sample and step."""
+    per element (about 50x slower here), and MPPI wraps two angles per sample and step.
+
+    Its derivative is 1 (the wrap subtracts a piecewise-constant multiple of 2 pi), given
+    as such (``_wrap_angle_jvp``): differentiated through the floor and the two selects,
+    the same unit tangent cost a few hundred instructions in every cost gradient and
+    Hessian of a solver."""
     w = a - 2.0 * jnp.pi * jnp.floor((a + jnp.pi) / (2.0 * jnp.pi))
     w = jnp.where(w >= jnp.pi, w - 2.0 * jnp.pi, w)  # the quotient may round across an integer
     return jnp.where(w < -jnp.pi, w + 2.0 * jnp.pi, w)
+
+
+@wrap_angle.defjvp
+def _wrap_angle_jvp(primals, tangents):
+    (a,), (da,) = primals, tangents
+    return wrap_angle(a), da
 
 
 def state_error(x: jax.Array, target: jax.Array, angle_indices: tuple[int, ...]) -> jax.Array:
