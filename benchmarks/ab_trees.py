@@ -40,6 +40,7 @@ def worker(core: str, first: int, cases: list[str]) -> None:
     import swingup
     from swingup import bench
     from swingup.config import apply_overrides
+
     try:
         from swingup.control.realtime import compile_step
     except ImportError:  # a tree from before session 15

@@ -63,9 +63,12 @@ def jacobian_and_hessian(
         (value, along_a), (_, second) = jax.jvp(lambda z: jax.jvp(f, (z,), (a,)), (z,), (b,))
         return value, along_a, second
 
-    value, along, second = jax.vmap(lane, out_axes=(None, 0, 0))(
+    # the value as a batched output, first lane taken: a model whose custom batching rule
+    # marks its outputs batched would fail ``out_axes=None``; XLA folds the copies away
+    values, along, second = jax.vmap(lane)(
         jnp.asarray(eye[rows], z.dtype), jnp.asarray(eye[cols], z.dtype)
     )
+    value = values[0]
     pair = np.zeros((n, n), dtype=int)
     pair[rows, cols] = pair[cols, rows] = np.arange(rows.size)
     f_z = jnp.moveaxis(along[np.diag(pair)], 0, -1)
