@@ -311,6 +311,21 @@ def test_status_diverged_when_the_initial_rollout_is_nan(where):
     assert np.all(np.isnan(np.asarray(sol.history.cost)))
 
 
+@pytest.mark.parametrize("K_init", [None, 0.1], ids=["no-gains", "gains"])
+def test_nan_in_the_warm_start_states_leaves_the_replay_intact(K_init):
+    """A warm start whose states hold a NaN: the open-loop replay of its controls never
+    reads them, so the solve goes on from the replay (the feedback rollout is NaN)."""
+    problem, x0, _, _ = linear_case(0)
+    us0 = jnp.zeros((H_LIN, M_LIN))
+    xs_init = problem.rollout(x0, us0).at[5, 0].set(jnp.nan)
+    K0 = None if K_init is None else jnp.full((H_LIN, M_LIN, N_LIN), K_init)
+    sol = solve(problem, x0, us0, ILQR, xs_init=xs_init, K_init=K0)
+    reference = solve(problem, x0, us0, ILQR)
+    assert Status(int(sol.status)) == Status.CONVERGED
+    assert_consistent(problem, x0, sol)
+    np.testing.assert_allclose(sol.cost, reference.cost, rtol=1e-12)
+
+
 def test_cart_at_upright_equilibrium_reports_converged():
     """Balancing at the target with zero controls is already optimal (an MPC warm start
     at the goal): the solver must not end in LINE_SEARCH_FAILED with mu at its maximum."""

@@ -302,12 +302,18 @@ def backward_pass(
     return _Backward(k, K, dV1, dV2, ok)
 
 
-def _forward(problem: Problem, x0, xs, us, k, K, alpha):
-    """Closed-loop rollout u = clip(u_bar + alpha k + K (x - x_bar)); returns (xs, us, J)."""
+def _forward(problem: Problem, x0, xs, us, k, K, alpha, feedback=True):
+    """Closed-loop rollout u = clip(u_bar + alpha k + K (x - x_bar)); returns (xs, us, J).
+    With ``feedback`` False (traced or not) the feedback term is dropped, not multiplied
+    by zero: the open-loop replay u = clip(u_bar + alpha k) never reads x_bar, which may
+    hold NaN."""
 
     def step(x, inputs):
         x_bar, u_bar, k_t, K_t = inputs
-        u = problem.clip(u_bar + alpha * k_t + mm(K_t, x - x_bar))
+        correction = mm(K_t, x - x_bar)
+        if feedback is not True:  # a traced switch (the warm start's two trips)
+            correction = jnp.where(feedback, correction, 0.0)
+        u = problem.clip(u_bar + alpha * k_t + correction)
         return problem.dynamics.step(x, u), (x, u)
 
     x_last, (xs_new, us_new) = jax.lax.scan(step, x0, (xs[:-1], us, k, K))
@@ -355,14 +361,13 @@ def solve(
         xs0 = problem.rollout(x0, us0)
         cost0 = problem.total_cost(xs0, us0)
     else:
-        # The open-loop replay (trip 0, zero gains: u = us0 exactly) and the feedback
+        # The open-loop replay (trip 0, no feedback: u = us0 exactly) and the feedback
         # rollout (trip 1) as one loop, so that the program has one copy of the rollout.
         K0 = jnp.zeros((H, m, n)) if K_init is None else K_init
         no_k = jnp.zeros((H, m))
 
         def candidate(i, best):
-            gains = jnp.where(i == 1, K0, 0.0)
-            rollout = _forward(problem, x0, xs_init, us0, no_k, gains, 0.0)
+            rollout = _forward(problem, x0, xs_init, us0, no_k, K0, 0.0, feedback=i == 1)
             cost = rollout[2]
             use = (i == 0) | (jnp.isfinite(cost) & ~(cost > best[2]))  # NaN-safe: prefer feedback
             return jax.tree.map(lambda a, b: jnp.where(use, a, b), rollout, best)
