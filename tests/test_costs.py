@@ -67,6 +67,24 @@ def test_wrap_angle_derivatives_are_those_of_the_identity():
     )
 
 
+def test_state_error_derivatives_are_the_plain_difference():
+    """Its custom rule: d e = dx - dtarget, whichever argument moves, in the error's dtype,
+    and the cost's gradient through it agrees with central differences."""
+    x = jnp.array([0.3, -1.0, 3.5, 0.2, -4.0, 1.0])
+    target = jnp.array([0.1, 0.0, 0.2, 0.0, -0.1, 0.0])
+    np.testing.assert_array_equal(jax.jacfwd(state_error)(x, target, (2, 4)), np.eye(6))
+    np.testing.assert_array_equal(jax.jacrev(state_error, 1)(x, target, (2, 4)), -np.eye(6))
+    both = jax.jacfwd(lambda s: state_error(s * x, s * target, (2, 4)))(1.0)
+    np.testing.assert_allclose(both, x - target, rtol=1e-15)
+    narrow = jax.jacfwd(state_error)(x.astype(jnp.float32), target, (2, 4))
+    assert narrow.dtype == state_error(x.astype(jnp.float32), target, (2, 4)).dtype
+    cost = TrackingCost(Q=jnp.arange(1.0, 7.0), R=0.1, angle_cos=jnp.array([1.0, 2.0]))
+    f = lambda x: cost.stage(x, jnp.array([2.0]))  # noqa: E731
+    eps = 1e-6
+    central = [(f(x + eps * d) - f(x - eps * d)) / (2 * eps) for d in np.eye(6)]
+    np.testing.assert_allclose(jax.grad(f)(x), central, rtol=1e-7, atol=1e-7)
+
+
 def test_state_error_wraps_only_the_angles():
     x = jnp.array([7.0, 7.0, 7.0, 7.0, -7.0, 7.0])
     e = state_error(x, jnp.zeros(6), (2, 4))

@@ -19,10 +19,12 @@ feature, what ``build_cost`` makes of all-zero weights) and an array are two str
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
+from jax.custom_derivatives import SymbolicZero
 
 from swingup.systems.trig import sincos
 
@@ -49,13 +51,32 @@ def _wrap_angle_jvp(primals, tangents):
     return wrap_angle(a), da
 
 
+@functools.partial(jax.custom_jvp, nondiff_argnums=(2,))
 def state_error(x: jax.Array, target: jax.Array, angle_indices: tuple[int, ...]) -> jax.Array:
-    """x - target with the angle entries wrapped to [-pi, pi)."""
+    """x - target with the angle entries wrapped to [-pi, pi).
+
+    Evaluated entry by entry from the static indices (no gather/scatter, which XLA cannot
+    fuse: MPPI evaluates it per sample and step), but differentiated as what it is, the
+    tangent dx - dtarget (``_state_error_jvp``): through the entries, every cost gradient
+    and Hessian of a solver carried a slice, a stack and their transposes per entry, and
+    the ``default`` iLQR step's one kernel took 1.26 instead of 1.00 s to compile."""
     e = x - target
     if not angle_indices:
         return e
-    # entry by entry from the static indices: no gather/scatter, which XLA cannot fuse
     return jnp.stack([wrap_angle(e[i]) if i in angle_indices else e[i] for i in range(e.shape[0])])
+
+
+@functools.partial(state_error.defjvp, symbolic_zeros=True)
+def _state_error_jvp(angle_indices, primals, tangents):
+    (x, target), (dx, dtarget) = primals, tangents
+    value = state_error(x, target, angle_indices)
+    if isinstance(dtarget, SymbolicZero):
+        tangent = dx
+    elif isinstance(dx, SymbolicZero):
+        tangent = -dtarget
+    else:
+        tangent = dx - dtarget
+    return value, jnp.broadcast_to(tangent, value.shape).astype(value.dtype)
 
 
 @jax.tree_util.register_dataclass
