@@ -52,7 +52,7 @@ def test_wrap_angle_vectorised():
 
 
 def test_wrap_angle_derivatives_are_those_of_the_identity():
-    """The custom rule gives what AD through the floor and the selects gives: 1, then 0."""
+    """AD through the floor and the selects gives 1, then 0: what `state_error`'s rule uses."""
     a = jnp.array([-7.0, -np.pi, -0.3, 0.0, 2.0, np.pi, 9.5, 40.0])
     np.testing.assert_array_equal(jax.vmap(jax.grad(wrap_angle))(a), np.ones(a.shape))
     np.testing.assert_array_equal(jax.vmap(jax.hessian(wrap_angle))(a), np.zeros(a.shape))

@@ -29,26 +29,14 @@ from jax.custom_derivatives import SymbolicZero
 from swingup.systems.trig import sincos
 
 
-@jax.custom_jvp
 def wrap_angle(a: jax.Array) -> jax.Array:
     """Wrap angles to [-pi, pi): a - 2 pi floor((a + pi) / 2 pi).
 
     By ``floor`` rather than ``%``: XLA:CPU's floating remainder is a scalar library call
-    per element (about 50x slower here), and MPPI wraps two angles per sample and step.
-
-    Its derivative is 1 (the wrap subtracts a piecewise-constant multiple of 2 pi), given
-    as such (``_wrap_angle_jvp``): differentiated through the floor and the two selects,
-    the same unit tangent cost a few hundred instructions in every cost gradient and
-    Hessian of a solver."""
+    per element (about 50x slower here), and MPPI wraps two angles per sample and step."""
     w = a - 2.0 * jnp.pi * jnp.floor((a + jnp.pi) / (2.0 * jnp.pi))
     w = jnp.where(w >= jnp.pi, w - 2.0 * jnp.pi, w)  # the quotient may round across an integer
     return jnp.where(w < -jnp.pi, w + 2.0 * jnp.pi, w)
-
-
-@wrap_angle.defjvp
-def _wrap_angle_jvp(primals, tangents):
-    (a,), (da,) = primals, tangents
-    return wrap_angle(a), da
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(2,))
@@ -57,9 +45,11 @@ def state_error(x: jax.Array, target: jax.Array, angle_indices: tuple[int, ...])
 
     Evaluated entry by entry from the static indices (no gather/scatter, which XLA cannot
     fuse: MPPI evaluates it per sample and step), but differentiated as what it is, the
-    tangent dx - dtarget (``_state_error_jvp``): through the entries, every cost gradient
-    and Hessian of a solver carried a slice, a stack and their transposes per entry, and
-    the ``default`` iLQR step's one kernel took 1.26 instead of 1.00 s to compile."""
+    tangent dx - dtarget (``_state_error_jvp``; the wrap subtracts a piecewise-constant
+    multiple of 2 pi).  Through the entries, every cost gradient and Hessian of a solver
+    carried the wraps' floors and selects and a slice, a stack and their transposes per
+    entry: the ``default`` iLQR step's one kernel took 1.39 instead of 1.00 s to compile
+    (benchmarks/RESULTS.md, session 18)."""
     e = x - target
     if not angle_indices:
         return e
