@@ -9,6 +9,7 @@ raised before anything is compiled.
 from __future__ import annotations
 
 import math
+import tempfile
 
 import jax
 import jax.numpy as jnp
@@ -18,11 +19,12 @@ from typer.testing import CliRunner
 from swingup import CartDoublePendulum, ConfigError, Discretization
 from swingup.cli import app
 from swingup.config import apply_overrides, load_toml, validate
-from swingup.control import MPPIController
+from swingup.control import DDPController, MPPIController
+from swingup.costs import TrackingCost
 from swingup.experiments import build_controller, build_plant, build_problem, get_preset
 from swingup.plant import Plant
 from swingup.problem import Problem
-from swingup.sim import simulate
+from swingup.sim import simulate, simulate_many
 from swingup.solvers import ddp, mppi
 from swingup.sweep import SweepSpec, run_sweep
 
@@ -41,6 +43,8 @@ TOML_TEXT = {
     "malformed": "[plant\nu_max = ",
     "string for int": 'steps = "many"\n',
     "observer gain": "observer_gain = 0.0\n",
+    "nan angle_cos": "[cost]\nangle_cos = [nan, 0.0]\n",
+    "bool for number": "steps = true\n",
     "kalman noise": "observer_noise = [0.01, 0.01, 0.0, 0.01, 0.01, 0.01]\n",
 }
 
@@ -49,9 +53,37 @@ def _default():
     return get_preset("default")
 
 
-def _api_simulate(x0):
+def _api_simulate(x0, steps=5):
     config = apply_overrides(_default(), {"controller": "ilqr"})
-    return simulate(build_controller(config), build_plant(config), x0, 5, jax.random.key(0))
+    return simulate(build_controller(config), build_plant(config), x0, steps, jax.random.key(0))
+
+
+def _api_simulate_many(starts, keys):
+    config = apply_overrides(_default(), {"controller": "ilqr"})
+    x0s = jnp.zeros((starts, 6))
+    keys = jax.random.split(jax.random.key(0), keys)
+    return simulate_many(build_controller(config), build_plant(config), x0s, 5, keys)
+
+
+def _written(data: bytes) -> str:
+    """A temporary file holding ``data`` (its path)."""
+    with tempfile.NamedTemporaryFile(suffix=".toml", delete=False) as fh:
+        fh.write(data)
+    return fh.name
+
+
+def _problem(cost=None, angle_indices=(2, 4), u_max=None):
+    paper = build_problem(get_preset("paper"))
+    cost = TrackingCost(jnp.ones(6), 1.0, angle_indices=angle_indices) if cost is None else cost
+    return Problem(paper.dynamics, cost, 10, u_max)
+
+
+def _ddp_controller(**options):
+    return DDPController(_problem(), **options)
+
+
+def _ddp_solve(x0, us):
+    return ddp.solve(_problem(), x0, us)
 
 
 # (category, surface, input, needle).  CLI input: argv after `swingup`; TOML input: a key
@@ -84,6 +116,20 @@ CASES = [
     ("samples", "toml", "zero samples", "mppi.samples must be a positive"),
     ("ddp tensor", "cli", ["run", "--set", "ddp.tensor=exact"], "ddp.tensor must be"),
     ("ddp tensor", "api", lambda: ddp.DDPSettings(tensor="exact"), "unknown DDP tensor"),
+    ("ddp settings", "api", lambda: ddp.DDPSettings(mu_factor=1.0), "mu_factor must be finite"),
+    ("ddp settings", "api", lambda: ddp.DDPSettings(mu_max=math.inf), "mu_max must be finite"),
+    ("ddp settings", "api", lambda: ddp.DDPSettings(mu_min=0.0), "mu_min must be finite and > 0"),
+    ("ddp settings", "api", lambda: ddp.DDPSettings(mu_min=1.0, mu_max=0.5), "below mu_max"),
+    ("ddp settings", "api", lambda: ddp.DDPSettings(max_iterations=0), "max_iterations must be"),
+    ("ddp settings", "api", lambda: ddp.DDPSettings(line_search_factor=1.0), "in (0, 1)"),
+    ("ddp settings", "api", lambda: _ddp_controller(warm_start="cold"), "unknown DDP warm"),
+    ("shape", "api", lambda: _ddp_solve(jnp.zeros(6), jnp.zeros((5, 2))), "shape (10, 1)"),
+    ("shape", "api", lambda: _ddp_solve(jnp.zeros(4), jnp.zeros(10)), "x0 must have shape (6,)"),
+    ("shape", "api", lambda: _problem(cost=TrackingCost(jnp.ones(4), 1.0)), "Q must be"),
+    ("shape", "api", lambda: _problem(angle_indices=(2, 7)), "do not index a state of 6"),
+    ("steps", "api", lambda: _api_simulate(jnp.zeros(6), steps=0), "steps must be a positive"),
+    ("u_max", "api", lambda: _problem(u_max=-1.0), "u_max must be positive"),
+    ("u_max", "api", lambda: _problem(u_max=math.nan), "u_max must be positive"),
     ("samples", "api", lambda: _mppi(samples=0), "samples and iterations must be >= 1"),
     ("samples", "api", lambda: _mppi(rollout_chunk=-1), "rollout_chunk >= 0"),
     ("samples", "cli", ["run", "--set", "mppi.rollout_chunk=-1"], "mppi.rollout_chunk must be"),
@@ -100,11 +146,33 @@ CASES = [
     ("observer", "cli", ["sweep", "--set", "observer_process_noise=1,1"], "needs 6"),
     ("observer", "cli", ["sweep", "--set", "observer_parameters=m0,mass"], "cannot estimate"),
     ("observer", "cli", ["run", "--set", "observer_parameters=L1"], "set observer_noise > 0"),
+    ("ddp settings", "cli", ["run", "--set", "ddp.mu_min=0"], "mu_min must be finite and > 0"),
+    ("ddp settings", "cli", ["sweep", "--set", "ddp.max_iterations=0"], "max_iterations must"),
+    ("cost", "cli", ["sweep", "--set", "cost.target=nan,0,0,0,0,0"], "cost.target must be 6"),
+    ("cost", "cli", ["sweep", "--set", "cost.cart_wall=-1e6"], "cost.cart_wall must be finite"),
+    ("cost", "cli", ["sweep", "--set", "cost.terminal_scale=inf"], "cost.terminal_scale must"),
+    ("cost", "cli", ["run", "--set", "cost.cart_limit=-1"], "cost.cart_limit must be a positive"),
+    ("cost", "toml", "nan angle_cos", "cost.angle_cos must be finite"),
+    # the base preset is chosen, not set
+    ("preset", "cli", ["run", "--set", "preset=paper"], "preset names the base settings"),
+    ("preset", "cli", ["sweep", "--vary", "preset=paper,default"], "preset names the base"),
+    # an impulse that would never be applied
+    (
+        "impulse",
+        "cli",
+        ["sweep", "--impulse-step", "50", "--impulse", "1", "--steps", "10", "--hold-steps", "5"],
+        "impulse_step (50) must be below steps (10)",
+    ),
+    ("seed", "cli", ["run", "--seed", "99999999999999999999"], "seed must fit in 64 bits"),
+    ("value type", "toml", "bool for number", "steps must be an integer"),
+    ("animation", "cli", ["run", "--animate", "{tmp}/a-file/run.gif"], "cannot write to output"),
+    ("animation", "cli", ["run", "--animate", "{tmp}/folder.gif"], "is a directory"),
     # sweep sizes
     ("episodes", "cli", ["sweep", "--episodes", "0"], "--episodes must be a positive"),
     ("chunk", "cli", ["sweep", "--chunk-size", "-2"], "--chunk-size must be a positive"),
     ("workers", "cli", ["sweep", "--workers", "0"], "--workers must be a positive"),
     ("mismatch", "cli", ["sweep", "--mismatch", "0,1.5"], "mismatch must be a fraction"),
+    ("mismatch", "cli", ["sweep", "--vary", "mismatch=0,1.5"], "got 1.5"),
     ("hold", "cli", ["sweep", "--steps", "30"], "--hold-steps (40) is longer than the episode"),
     ("hold", "cli", ["sweep", "--hold-steps", "0"], "--hold-steps must be a positive"),
     # unknown names
@@ -129,6 +197,8 @@ CASES = [
     ("toml", "api", lambda: load_toml("/nonexistent/x.toml"), "does not exist"),
     ("toml", "cli", ["sweep", "--config", "{tmp}"], "cannot read config file"),
     ("toml", "api", lambda: load_toml("/"), "cannot read config file"),
+    ("toml", "api", lambda: load_toml(_written("steps = 5\n".encode("utf-16"))), "not UTF-8"),
+    ("shape", "api", lambda: _api_simulate_many(2, 3), "x0s of shape (N, n) and N keys"),
     ("out dir", "cli", ["sweep", "--out", "{tmp}/a-file/sweep"], "cannot write to output"),
     (
         "out dir",
@@ -178,6 +248,7 @@ def test_bad_input_gets_one_line_and_no_files(case, tmp_path):
         assert "\n" not in message and needle in message, message
         return
     (tmp_path / "a-file").write_text("a regular file")
+    (tmp_path / "folder.gif").mkdir()
     if surface == "toml":
         path = tmp_path / "bad.toml"
         path.write_text(TOML_TEXT[value])
@@ -217,3 +288,26 @@ def test_ctrl_c_during_a_sweep_exits_130_and_writes_no_summary(tmp_path, monkeyp
     assert sorted(p.name for p in (out / "chunks").iterdir()) == [calls[0].path.split("/")[-1]]
     for name in ("episodes.csv", "summary.json", "summary.md", "success_map.png"):
         assert not (out / name).exists()
+
+
+def test_a_toml_file_with_a_byte_order_mark_loads():
+    assert load_toml(_written("\ufeffsteps = 5\n".encode())) == {"steps": 5}
+
+
+def test_bench_checks_its_json_path_before_benchmarking(tmp_path):
+    (tmp_path / "a-file").write_text("a regular file")
+    res = CliRunner().invoke(app, ["bench", "--quick", "--json", str(tmp_path / "a-file/b.json")])
+    assert res.exit_code == 2 and "cannot write to output directory" in res.stderr, res.output
+    assert "warm MPC step" not in res.stdout  # nothing was benchmarked
+
+
+def test_a_run_that_diverged_or_fell_back_says_so():
+    from swingup.cli import run_warnings
+
+    calm = {"steps": 100, "fallback_steps": 3, "first_nonfinite_state_step": None}
+    assert run_warnings(calm) == []
+    bad = {"steps": 100, "fallback_steps": 80, "first_nonfinite_state_step": 14,
+           "status_counts": {"DIVERGED": 80, "CONVERGED": 20}}  # fmt: skip
+    first, second = run_warnings(bad)
+    assert "not finite from step 14" in first
+    assert "80 of 100 steps fell back" in second and "DIVERGED 80" in second

@@ -9,6 +9,9 @@ and every call with the same problem structure and the same static settings
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import ClassVar
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -16,6 +19,7 @@ import pytest
 from conftest import HANGING, PAPER_Q, PAPER_R
 
 from swingup import CartDoublePendulum, ConfigError, Discretization
+from swingup.control import DDPController
 from swingup.costs import TrackingCost
 from swingup.problem import Problem
 from swingup.solvers import ddp
@@ -309,6 +313,65 @@ def test_status_diverged_when_the_initial_rollout_is_nan(where):
     assert Status(int(sol.status)) == Status.DIVERGED
     assert int(sol.iterations) == 0
     assert np.all(np.isnan(np.asarray(sol.history.cost)))
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class NormDrag:
+    """x = (p, v), v' = u - |v| with ``jnp.linalg.norm``, whose derivative at v = 0 is NaN
+    (a user's model with a non-differentiable point)."""
+
+    state_dim: ClassVar[int] = 2
+    control_dim: ClassVar[int] = 1
+
+    def step(self, x, u):
+        return x + 0.1 * jnp.stack([x[1], u[0] - jnp.linalg.norm(x[1:2])])
+
+
+def norm_drag_problem() -> Problem:
+    return Problem(NormDrag(), TrackingCost(jnp.ones(2), 1.0, angle_indices=()), 10)
+
+
+@ORDERS
+def test_nan_derivatives_end_the_solve_as_a_failed_backward_pass(second_order):
+    """At rest the drag's Jacobian is NaN at every knot: no regularisation can make the
+    pass succeed, the solve stops (it looped for ever with an unbounded mu_max, which the
+    settings now reject) and keeps its plan."""
+    sol = solve(
+        norm_drag_problem(), jnp.array([1.0, 0.0]), jnp.zeros((10, 1)), settings_for(second_order)
+    )
+    assert Status(int(sol.status)) == Status.BACKWARD_PASS_FAILED
+    assert "derivatives are finite" in Status.BACKWARD_PASS_FAILED.message
+    np.testing.assert_array_equal(sol.us, 0.0)
+
+
+def test_traced_settings_that_never_raise_mu_still_end_each_iteration():
+    """Traced settings are not checked: with mu_factor = 1 mu never reaches mu_max, and
+    the cap on backward passes (``MAX_BACKWARD_TRIES``) ends every iteration."""
+
+    @jax.jit
+    def capped(factor):
+        settings = ddp.DDPSettings(max_iterations=3, second_order=False, mu_factor=factor)
+        return ddp.solve(norm_drag_problem(), jnp.array([1.0, 0.0]), jnp.zeros((10, 1)), settings)
+
+    sol = capped(1.0)
+    assert Status(int(sol.status)) == Status.MAX_ITERATIONS
+    assert int(sol.iterations) == 3
+
+
+def test_a_float32_or_integer_state_is_solved_in_float64():
+    problem, x0, _, _ = linear_case(0)
+    us0 = jnp.zeros((H_LIN, M_LIN))
+    single = x0.astype(jnp.float32)
+    reference = solve(problem, single.astype(jnp.float64), us0, ILQR)
+    np.testing.assert_array_equal(solve(problem, single, us0, ILQR).us, reference.us)
+    np.testing.assert_array_equal(
+        solve(problem, jnp.round(x0).astype(int), us0, ILQR).us,
+        solve(problem, jnp.round(x0), us0, ILQR).us,
+    )
+    controller = DDPController(problem, ILQR)
+    u, _, info = jax.jit(controller.step)(single, controller.init(x0, jax.random.key(0)))
+    assert u.dtype == jnp.float64 and Status(int(info.status)) == Status.CONVERGED
 
 
 @pytest.mark.parametrize("K_init", [None, 0.1], ids=["no-gains", "gains"])

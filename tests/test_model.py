@@ -267,3 +267,30 @@ def test_vmap_over_batch_of_models(rng):
         np.testing.assert_allclose(
             energies[i], model_energy(CartDoublePendulum(**single), xs[i : i + 1])[0], rtol=1e-13
         )
+
+
+def test_gradient_with_respect_to_the_model_is_a_model_of_derivatives():
+    """The parameters are pytree leaves: ``jax.grad`` of a function of the model returns
+    a ``CartDoublePendulum`` of partial derivatives, which may be negative or zero (JAX
+    rebuilds it without the constructor's checks), equal to central differences."""
+    x = jnp.array([0.1, 0.3, 0.2, -0.4, 0.5, 0.1])
+
+    def rate(model):
+        return model.ode(x, 1.0)[3]
+
+    grad = jax.grad(rate)(CartDoublePendulum())
+    names = ("m0", "m1", "m2", "L1", "L2", "g")
+    assert isinstance(grad, CartDoublePendulum)
+    negative = [n for n in names if float(getattr(grad, n)) < 0]
+    assert negative  # what the constructor would reject
+    for name in names:
+        h = 1e-6
+        up, down = (
+            CartDoublePendulum(**{name: getattr(CartDoublePendulum(), name) + s}) for s in (h, -h)
+        )
+        expected = (rate(up) - rate(down)) / (2 * h)
+        np.testing.assert_allclose(getattr(grad, name), expected, rtol=1e-6, atol=1e-8)
+    with pytest.raises(ConfigError, match=f"{negative[0]} must be a positive"):
+        CartDoublePendulum(
+            **{negative[0]: float(getattr(grad, negative[0]))}
+        )  # a user's model is still checked

@@ -646,3 +646,33 @@ def test_blocks_drawn_and_weighed_in_parts_are_the_whole_update(pendulum_problem
     np.testing.assert_allclose(split.us, reference.us, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(split.weights[:5], reference.weights, rtol=1e-9, atol=1e-15)
     np.testing.assert_array_equal(split.weights[5:], 0.0)
+
+
+def _equations(jaxpr):
+    """Every equation of ``jaxpr`` and of the jaxprs inside its loops and branches."""
+    for eqn in jaxpr.eqns:
+        yield eqn
+        for param in eqn.params.values():
+            for sub in param if isinstance(param, tuple | list) else (param,):
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    yield from _equations(inner)
+
+
+def test_a_float32_solve_computes_nothing_per_sample_in_float64():
+    """The `default` preset's MPPI (hand-over LQR, energy shaping, value terminal) in
+    float32: no per-sample array is float64 (a float64 target widened every sample's error,
+    value and region test before session 19)."""
+    config = apply_overrides(get_preset("default"), {"controller": "mppi"})
+    controller = build_controller(config)
+    c = type(controller)(controller.problem, replace(controller.settings, dtype="float32"))
+    x0 = jnp.asarray(HANGING)
+    jaxpr = jax.make_jaxpr(c.step)(x0, c.init(x0, jax.random.key(0))).jaxpr
+    samples = c.settings.samples
+    wide = [
+        str(eqn.primitive)
+        for eqn in _equations(jaxpr)
+        for out in eqn.outvars
+        if out.aval.dtype == jnp.float64 and samples in getattr(out.aval, "shape", ())
+    ]
+    assert not wide, wide

@@ -159,6 +159,22 @@ def test_plot_of_a_folder_without_raw_data_fails_cleanly(tmp_path):
     assert result.exit_code == 2 and "raw.npz is missing" in result.output
 
 
+@pytest.mark.parametrize("damage", ["not an archive", "an array missing"])
+def test_plot_of_a_damaged_folder_says_so_in_one_line(damage, folder, tmp_path):
+    shutil.copy(folder / "config.json", tmp_path / "config.json")
+    if damage == "not an archive":
+        (tmp_path / "raw.npz").write_text("not an npz")
+        needle = "is not a NumPy .npz archive"
+    else:
+        raw, _ = rep.load(folder)
+        np.savez(tmp_path / "raw.npz", **{k: v for k, v in raw.items() if k != "controls"})
+        needle = "lacks controls"
+    result = _invoke("plot", tmp_path)
+    (line,) = [x for x in result.output.splitlines() if x.strip()]
+    assert result.exit_code == 2 and line.startswith("error: ") and needle in line, line
+    assert "allow_pickle" not in line
+
+
 # --- the verdicts follow the data (synthetic raw arrays) ----------------------------------
 
 

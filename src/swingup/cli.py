@@ -173,6 +173,12 @@ def parse_numbers(text: str, name: str, count: int, labels: str = "") -> list[fl
     return values
 
 
+PRESET_IS_NOT_A_SETTING = (
+    "preset names the base settings, it is not one of them: choose it with --preset NAME "
+    "(or sweep over presets with one command per preset)"
+)
+
+
 def resolve_config(
     preset: str | None = None,
     config_file: Path | None = None,
@@ -198,6 +204,8 @@ def resolve_config(
             raise ConfigError(f"config file {str(config_file)!r}: {err}") from None
     if sets:
         assignments = dict(parse_assignment(s) for s in sets)
+        if "preset" in assignments:
+            raise ConfigError(PRESET_IS_NOT_A_SETTING)
         for key, value in assignments.items():
             config = apply_overrides(config, {key: value})
     overrides = {k: v for k, v in (flags or {}).items() if v is not None}
@@ -394,6 +402,25 @@ def summary_rows(metrics: dict[str, Any]) -> list[tuple[str, str]]:
     ]
 
 
+def run_warnings(metrics: dict[str, Any]) -> list[str]:
+    """What a run's summary must not let pass quietly: states that stopped being finite,
+    and a controller that fell back on most steps."""
+    warnings = []
+    bad, steps = metrics.get("first_nonfinite_state_step"), metrics.get("steps") or 0
+    if bad is not None:
+        warnings.append(
+            f"WARNING: the state is not finite from step {bad} on: the closed loop diverged "
+            "(check dt, the cost weights and the model)"
+        )
+    fallback = metrics.get("fallback_steps") or 0
+    if steps and fallback > steps / 2:
+        counts = ", ".join(f"{k} {v}" for k, v in (metrics.get("status_counts") or {}).items())
+        warnings.append(
+            f"WARNING: {fallback} of {steps} steps fell back to the previous plan ({counts})"
+        )
+    return warnings
+
+
 def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
     from rich.table import Table
     from rich.text import Text
@@ -518,8 +545,9 @@ def run(
     with _user_errors():
         if animate is not None:
             from swingup.animation import check_animation_path
+            from swingup.runner import check_output_file
 
-            check_animation_path(animate)
+            check_output_file(check_animation_path(animate), "animation file")
         cfg = resolve_config(
             preset,
             config,
@@ -549,6 +577,8 @@ def run(
             _write_run_animation(animate, cfg, result)
         title = f"{cfg.preset} / {cfg.controller}: {cfg.steps} steps of {cfg.dt:g} s"
         _print_table(title, summary_rows(result.metrics) + [("wall time", f"{wall:.1f} s")])
+        for warning in run_warnings(result.metrics):
+            typer.echo(warning, err=True)
         typer.echo(f"results: {out_dir}")
 
 
@@ -798,19 +828,25 @@ def sweep(
         factors: dict[str, list] = {}
         if controller is not None:
             factors["controller"] = [c.strip() for c in controller.split(",")]
-        for name, text in (
-            ("mismatch", mismatch),
-            ("noise", noise),
-            ("impulse", impulse),
-            ("u_max", u_max),
-            ("force_noise", force_noise),
-        ):
+        numbers = {
+            "mismatch": mismatch,
+            "noise": noise,
+            "impulse": impulse,
+            "u_max": u_max,
+            "force_noise": force_noise,
+        }
+        for name, text in numbers.items():
             values = _number_list(text, "--" + name.replace("_", "-"))
             if values is not None:
                 factors[name] = values
         base = cfg.to_dict()
         for item in vary or []:
             key, value = parse_assignment(item)
+            if key == "preset":
+                raise ConfigError(PRESET_IS_NOT_A_SETTING)
+            if key in numbers:  # a named factor, as its own flag would give it
+                factors[key] = _number_list(value, f"--vary {key}")
+                continue
             list_valued = isinstance(_dotted(base, key), list)
             separator = ";" if list_valued or ";" in value else ","  # ';' between list values
             factors[key] = [v.strip() for v in value.split(separator) if v.strip()]
@@ -1063,6 +1099,10 @@ def bench(
                 raise ConfigError(
                     f"--compare needs {', '.join(missing)}: pip install 'swingup[bench]'"
                 )
+        if json_out is not None:
+            from swingup.runner import check_output_file
+
+            check_output_file(json_out, "--json file")
         from swingup.bench import run_bench
 
         report = run_bench(quick=quick, steps=steps, compare=compare)

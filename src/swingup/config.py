@@ -195,6 +195,8 @@ def _jsonable(value):
 def _coerce(name: str, current: Any, value: Any) -> Any:
     """Convert ``value`` (from TOML, JSON or a CLI string) to the type of ``current``."""
     try:
+        if isinstance(value, bool) and not isinstance(current, bool):
+            raise ValueError  # TOML's true is not the number 1
         if isinstance(current, bool):
             if isinstance(value, str):
                 if value.lower() not in ("true", "false", "1", "0"):
@@ -209,6 +211,8 @@ def _coerce(name: str, current: Any, value: Any) -> Any:
             return float(value)
         if isinstance(current, list):
             items = value.split(",") if isinstance(value, str) else list(value)
+            if any(isinstance(v, bool) for v in items):
+                raise ValueError
             items = [float(v) for v in items]
             if len(items) != len(current):
                 raise ConfigError(
@@ -216,6 +220,8 @@ def _coerce(name: str, current: Any, value: Any) -> Any:
                 )
             return items
         if isinstance(current, str):
+            if isinstance(value, list) and all(isinstance(v, str) for v in value):
+                return ",".join(value)  # a TOML list of names, e.g. observer_parameters
             return str(value)
     except ConfigError:
         raise
@@ -264,7 +270,14 @@ def load_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML config file into a nested dict, with a clear error if unreadable."""
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            raw = fh.read()
+        # utf-8-sig: a byte-order mark (Windows editors write one) is not TOML's business
+        return tomllib.loads(raw.decode("utf-8-sig"))
+    except UnicodeDecodeError:
+        raise ConfigError(
+            f"config file {str(path)!r} is not UTF-8 text; save it as UTF-8 (PowerShell's "
+            "`>` writes UTF-16: use `swingup presets NAME | Out-File -Encoding utf8 FILE`)"
+        ) from None
     except FileNotFoundError:
         raise ConfigError(f"config file {str(path)!r} does not exist") from None
     except OSError as err:
@@ -300,6 +313,7 @@ def validate(config: Config) -> Config:
         "model.substeps": config.model.substeps,
         "plant.substeps": config.plant.substeps,
         "ddp.line_search_steps": config.ddp.line_search_steps,
+        "ddp.max_iterations": config.ddp.max_iterations,
         "mppi.threads": config.mppi.threads,
     }
     for name, value in counts.items():
@@ -310,8 +324,7 @@ def validate(config: Config) -> Config:
             "mppi.rollout_chunk must be 0 (chosen for the backend) or a positive integer, "
             f"got {config.mppi.rollout_chunk}"
         )
-    if not config.cost.terminal_scale >= 0:
-        raise ConfigError(f"cost.terminal_scale must be >= 0, got {config.cost.terminal_scale}")
+    _validate_cost(config.cost)
     for name in ("model.integrator", "plant.integrator"):
         section, key = name.split(".")
         value = getattr(getattr(config, section), key)
@@ -319,8 +332,12 @@ def validate(config: Config) -> Config:
             raise ConfigError(
                 f"unknown {name} {value!r}; choose one of {', '.join(INTEGRATOR_NAMES)}"
             )
-    if config.mppi.horizon < 0 or config.ddp.max_iterations < 0:
-        raise ConfigError("mppi.horizon and ddp.max_iterations must be >= 0")
+    if config.mppi.horizon < 0:
+        raise ConfigError(
+            f"mppi.horizon must be >= 0 (0: the shared horizon), got {config.mppi.horizon}"
+        )
+    if not -(2**63) <= config.seed < 2**63:
+        raise ConfigError(f"seed must fit in 64 bits (|seed| < 2**63), got {config.seed}")
     if config.ddp.tensor not in ("in_sweep", "batched"):
         raise ConfigError(f"ddp.tensor must be 'in_sweep' or 'batched', got {config.ddp.tensor!r}")
     if config.ddp.warm_start not in ("shift", "random"):
@@ -329,14 +346,17 @@ def validate(config: Config) -> Config:
         )
     if any(not math.isfinite(v) for v in config.x0):
         raise ConfigError(f"x0 must be 6 finite numbers, got {config.x0}")
-    if not all(math.isfinite(v) and v >= 0 for v in [*config.cost.Q, config.cost.R]):
-        raise ConfigError("cost weights Q and R must be finite and non-negative")
     if not 0.0 <= config.mppi.noise_smoothing < 1.0:
         raise ConfigError("mppi.noise_smoothing must be in [0, 1)")
     if not 0.0 < config.observer_gain <= 1.0:
         raise ConfigError(f"observer_gain must be in (0, 1], got {config.observer_gain}")
     _validate_kalman(config)
     _validate_plant(config.plant)
+    if config.plant.impulse != 0 and config.plant.impulse_step >= config.steps:
+        raise ConfigError(
+            f"plant.impulse_step ({config.plant.impulse_step}) must be below steps "
+            f"({config.steps}): the impulse would never be applied"
+        )
     if config.plant.engine not in PLANT_ENGINES:
         engines = ", ".join(PLANT_ENGINES)
         raise ConfigError(f"unknown plant.engine {config.plant.engine!r}; choose one of {engines}")
@@ -366,6 +386,23 @@ def _validate_kalman(config: Config) -> None:
         raise ConfigError("observer_parameters needs the Kalman filter: set observer_noise > 0")
     if not (math.isfinite(config.observer_parameter_prior) and config.observer_parameter_prior > 0):
         raise ConfigError("observer_parameter_prior must be a positive finite number")
+
+
+def _validate_cost(c: CostConfig) -> None:
+    if not all(math.isfinite(v) and v >= 0 for v in [*c.Q, c.R]):
+        raise ConfigError("cost weights Q and R must be finite and non-negative")
+    non_negative = {
+        "cost.terminal_scale": [c.terminal_scale],
+        "cost.angle_cos": c.angle_cos,
+        "cost.cart_wall": [c.cart_wall],
+    }
+    for name, values in non_negative.items():
+        if not all(math.isfinite(v) and v >= 0 for v in values):
+            raise ConfigError(f"{name} must be finite and >= 0, got {values}")
+    if not all(math.isfinite(v) for v in c.target):
+        raise ConfigError(f"cost.target must be 6 finite numbers, got {c.target}")
+    if not (math.isfinite(c.cart_limit) and c.cart_limit > 0):
+        raise ConfigError(f"cost.cart_limit must be a positive number of m, got {c.cart_limit}")
 
 
 def _validate_plant(p: PlantConfig) -> None:

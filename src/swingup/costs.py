@@ -24,8 +24,10 @@ from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
+from swingup.errors import ConfigError
 from swingup.systems.trig import sincos
 
 
@@ -86,6 +88,23 @@ class TrackingCost:
     cart_wall: float = 0.0
     cart_limit: float = 1.0
     angle_indices: tuple[int, ...] = field(default=(2, 4), metadata=dict(static=True))
+
+    def check_dimensions(self, n: int, m: int) -> None:
+        """ConfigError unless the cost fits states of ``n`` and controls of ``m`` entries
+        (``Problem`` calls it): out-of-range angle indices would be clamped by JAX."""
+        if not all(0 <= i < n for i in self.angle_indices):
+            raise ConfigError(
+                f"TrackingCost angle_indices {self.angle_indices} do not index a state of {n} "
+                "entries (the default (2, 4) is the cart double pendulum's: pass your system's)"
+            )
+        sizes = {"Q": n, "target": n, "R": m, "angle_cos": len(self.angle_indices)}
+        for name, size in sizes.items():
+            value = getattr(self, name)
+            if value is not None and np.shape(value) not in ((), (size,)):
+                raise ConfigError(
+                    f"TrackingCost {name} must be a scalar or have shape ({size},), "
+                    f"got {np.shape(value)}"
+                )
 
     def terms(self, x: jax.Array, u: jax.Array | None) -> dict[str, jax.Array]:
         """Each named term of the running cost (``u=None``: terminal, no control term)."""

@@ -39,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swingup.errors import ConfigError
+from swingup.pytree import checked_dataclass, concrete
 
 MEASUREMENT_STREAM = 1
 FORCE_STREAM = 2
@@ -51,7 +52,7 @@ class PlantState(NamedTuple):
     step: jax.Array  # () int
 
 
-@jax.tree_util.register_dataclass
+@checked_dataclass
 @dataclass(frozen=True)
 class Plant:
     """A discrete plant ``dynamics`` (``step(x, u)``, ``dt``, ``state_dim``,
@@ -80,7 +81,7 @@ class Plant:
             ("impulse", np.isfinite, "must be finite"),
         )
         for name, ok, rule in checks:
-            value = _concrete(getattr(self, name))
+            value = concrete(getattr(self, name))
             if value is not None and not np.all(ok(value)):
                 raise ConfigError(f"Plant {name} {rule}, got {value.tolist()}")
 
@@ -173,16 +174,6 @@ class Friction:
         tau = -self.damping @ x[vel]
         qdd = jnp.linalg.solve(self.system.mass_matrix(x), tau)
         return self.system.ode(x, u).at[vel].add(qdd)
-
-
-def _concrete(value) -> np.ndarray | None:
-    """``value`` as a float array when it is concrete data (not a tracer or placeholder)."""
-    if isinstance(value, jax.core.Tracer):
-        return None
-    try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        return None
 
 
 def serial_chain_damping(cart: float, joints) -> jax.Array:

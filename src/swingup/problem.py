@@ -16,9 +16,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from swingup.errors import ConfigError
+from swingup.pytree import checked_dataclass, concrete, positive_int
 
 
-@jax.tree_util.register_dataclass
+@checked_dataclass
 @dataclass(frozen=True)
 class Problem:
     """``dynamics`` has ``step(x, u)``, ``state_dim``, ``control_dim``; ``cost`` has
@@ -30,8 +31,15 @@ class Problem:
     u_max: jax.Array | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.horizon, int) or self.horizon < 1:
-            raise ConfigError(f"horizon must be a positive integer, got {self.horizon!r}")
+        object.__setattr__(self, "horizon", positive_int(self.horizon, "horizon"))
+        u_max = None if self.u_max is None else concrete(self.u_max)
+        if u_max is not None and not np.all(u_max > 0):  # NaN fails too
+            raise ConfigError(
+                f"u_max must be positive (inf or None: no limit), got {u_max.tolist()}"
+            )
+        check = getattr(self.cost, "check_dimensions", None)
+        if check is not None:
+            check(self.state_dim, self.control_dim)
 
     @property
     def bound(self) -> jax.Array:

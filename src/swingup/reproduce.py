@@ -40,6 +40,7 @@ import io
 import json
 import math
 import time
+import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -546,6 +547,8 @@ def verdicts(raw: Mapping[str, np.ndarray], m: Mapping[str, np.ndarray] | None =
 # --- writing ------------------------------------------------------------------------------
 
 RAW_FILE = "raw.npz"
+#: Arrays every reproduce folder's ``RAW_FILE`` holds (``run_batch``, ``run_timed``).
+RAW_REQUIRED = ("controllers", "states", "controls", "dt", "threshold")
 TABLE1_COLUMNS = (
     ("controller", "controller", "{}"),
     ("timed_episodes", "timed runs", "{}"),
@@ -628,8 +631,20 @@ def load(out_dir: str | Path) -> tuple[dict[str, np.ndarray], Config]:
     """The raw arrays and the resolved config of a reproduce folder."""
     out = Path(out_dir)
     try:
-        with np.load(out / RAW_FILE) as data:
-            raw = {k: data[k] for k in data.files}
+        try:
+            with np.load(out / RAW_FILE) as data:
+                raw = {k: data[k] for k in data.files}
+        except (ValueError, EOFError, zipfile.BadZipFile):  # NumPy's text suggests pickles
+            raise ConfigError(
+                f"{RAW_FILE} in {str(out)!r} is not a NumPy .npz archive (damaged?): rerun "
+                "`swingup reproduce --out DIR`"
+            ) from None
+        missing = [k for k in RAW_REQUIRED if k not in raw]
+        if missing:
+            raise ConfigError(
+                f"{RAW_FILE} in {str(out)!r} lacks {', '.join(missing)} (damaged, or from "
+                "another version): rerun `swingup reproduce --out DIR`"
+            )
         config = apply_overrides(Config(), json.loads((out / "config.json").read_text()))
     except FileNotFoundError as err:
         raise ConfigError(

@@ -154,6 +154,7 @@ def compute_metrics(config: Config, trajectory: ClosedLoop) -> dict[str, Any]:
     )
     times = np.asarray(tr.solve_time, dtype=float)
     iterations = np.asarray(tr.info.iterations)
+    bad = np.flatnonzero(~np.all(np.isfinite(np.asarray(tr.states)), axis=1))
     statuses = [Status(int(s)).name for s in np.asarray(tr.info.status)]
     metrics.update(
         solve_time_median_s=_float(np.median(times)) if times.size else None,
@@ -166,6 +167,7 @@ def compute_metrics(config: Config, trajectory: ClosedLoop) -> dict[str, Any]:
             else _float(np.median(iterations))
         ),
         fallback_steps=int(np.sum(np.asarray(tr.info.fallback))),
+        first_nonfinite_state_step=int(bad[0]) if bad.size else None,
         status_counts={name: statuses.count(name) for name in dict.fromkeys(statuses)},
         controller=config.controller,
         preset=config.preset,
@@ -202,6 +204,16 @@ def prepare_output_dir(out_dir: str | os.PathLike) -> Path:
             f"cannot write to output directory {str(out)!r}: {err.strerror or err}"
         ) from None
     return out
+
+
+def check_output_file(path: str | os.PathLike, what: str) -> Path:
+    """``path`` as a ``Path`` once its folder exists and is writable (``prepare_output_dir``)
+    and it is not itself a folder: checked before a long run, not after it."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{what} {str(path)!r} is a directory: give a file name")
+    prepare_output_dir(path.parent)
+    return path
 
 
 @contextmanager

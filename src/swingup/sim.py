@@ -28,8 +28,10 @@ import numpy as np
 
 from swingup.control.mpc import StepInfo
 from swingup.control.realtime import compile_step
+from swingup.errors import ConfigError
 from swingup.plant import Plant
 from swingup.problem import check_state
+from swingup.pytree import positive_int
 
 
 class ClosedLoop(NamedTuple):
@@ -69,6 +71,7 @@ def simulate(controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Ar
     """
     plant = as_plant(plant)
     x0 = check_state(x0, plant.state_dim)
+    steps = positive_int(steps, "steps")
 
     def tick(carry, _):
         x, cstate, pstate = carry
@@ -103,10 +106,17 @@ def simulate_many(
     547-712; ``swingup bench``'s batched rows, benchmarks/RESULTS.md, session 14).
     A large ``batch_size`` is for wide hardware (a GPU) and fixed-work controllers."""
 
+    x0s = jnp.asarray(x0s)
+    if x0s.ndim != 2 or len(keys) != len(x0s):
+        raise ConfigError(
+            f"simulate_many needs x0s of shape (N, n) and N keys, got x0s {x0s.shape} and "
+            f"{len(keys)} keys"
+        )
+
     def episode(args):
         return simulate(controller, plant, args[0], steps, args[1])
 
-    closed = jax.lax.map(episode, (jnp.asarray(x0s), keys), batch_size=batch_size)
+    closed = jax.lax.map(episode, (x0s, keys), batch_size=batch_size)
     return closed._replace(compile_time=float("nan"))
 
 
@@ -147,6 +157,7 @@ def simulate_timed(
     """
     plant = as_plant(plant)
     x = check_state(x0, plant.state_dim)
+    steps = positive_int(steps, "steps")
     step = compile_step(controller, x, key)
     if is_jax_pytree(plant):
         observe, force, advance = jax.jit(_observe), jax.jit(_force), jax.jit(_dynamics_step)
@@ -199,6 +210,7 @@ def simulate_long(
 
     plant = as_plant(plant)
     x0 = check_state(x0, plant.state_dim)
+    steps, chunk = positive_int(steps, "steps"), positive_int(chunk, "chunk")
     traces = []
     n_status = len(Status)
 

@@ -61,6 +61,10 @@ class PlanState(NamedTuple):
     regularization: ddp.Regularization  # DDP's mu1/mu2 (unused by MPPI)
 
 
+#: How ``DDPController`` warm-starts each solve (module docstring).
+WARM_STARTS = ("shift", "random")
+
+
 def shift(a: jax.Array) -> jax.Array:
     """Drop the first entry along axis 0 and repeat the last one (same shape)."""
     return jnp.concatenate([a[1:], a[-1:]], axis=0)
@@ -106,6 +110,12 @@ class DDPController:
     warm_start: str = field(default="shift", metadata=dict(static=True))
     #: XLA passes its compiled step skips (``swingup.control.realtime.CompiledStep``).
     xla_disabled_passes: ClassVar[tuple[str, ...]] = ddp.XLA_DISABLED_PASSES
+
+    def __post_init__(self) -> None:
+        if self.warm_start not in WARM_STARTS:
+            raise ConfigError(
+                f"unknown DDP warm start {self.warm_start!r}; choose one of {WARM_STARTS}"
+            )
 
     def init(self, x0: jax.Array, key: jax.Array) -> PlanState:
         key, sub = jax.random.split(key)

@@ -54,9 +54,11 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from swingup.errors import ConfigError
 from swingup.problem import Problem
+from swingup.pytree import checked_dataclass, concrete, positive_int
 from swingup.solvers.box_qp import box_qp
 from swingup.solvers.derivatives import step_derivatives
 from swingup.solvers.small_linalg import mm
@@ -75,8 +77,13 @@ TENSOR_METHODS = ("in_sweep", "batched")
 #: class) it made no measurable difference either way (benchmarks/RESULTS.md, session 10).
 XLA_DISABLED_PASSES = ("reshape-mover",)
 
+#: Backward passes an iteration tries at most.  Validated settings reach mu_max long
+#: before (the default schedule in 10 raises); the cap keeps traced settings, which are
+#: not checked, from looping for ever.
+MAX_BACKWARD_TRIES = 100
 
-@jax.tree_util.register_dataclass
+
+@checked_dataclass
 @dataclass(frozen=True)
 class DDPSettings:
     """Solver settings; the static ones (shapes, flags) are marked, the rest are data."""
@@ -97,6 +104,23 @@ class DDPSettings:
             raise ConfigError(
                 f"unknown DDP tensor method {self.tensor!r}; choose one of {TENSOR_METHODS}"
             )
+        for name in ("max_iterations", "line_search_steps"):
+            object.__setattr__(self, name, positive_int(getattr(self, name), f"DDP {name}"))
+        rules = {
+            "tolerance": (lambda v: v >= 0, ">= 0"),
+            "line_search_factor": (lambda v: (0 < v) & (v < 1), "in (0, 1)"),
+            "accept_ratio": (lambda v: v >= 0, ">= 0"),
+            "mu_min": (lambda v: v > 0, "> 0"),
+            "mu_max": (lambda v: v > 0, "> 0"),
+            "mu_factor": (lambda v: v > 1, "> 1 (the regularisation must grow)"),
+        }
+        for name, (ok, rule) in rules.items():
+            value = concrete(getattr(self, name))
+            if value is not None and not np.all(np.isfinite(value) & ok(value)):
+                raise ConfigError(f"DDP {name} must be finite and {rule}, got {value.tolist()}")
+        low, high = concrete(self.mu_min), concrete(self.mu_max)
+        if low is not None and high is not None and not np.all(low < high):
+            raise ConfigError(f"DDP mu_min ({low.tolist()}) must be below mu_max ({high.tolist()})")
 
 
 class Regularization(NamedTuple):
@@ -356,7 +380,13 @@ def solve(
     s = settings
     H, n, m = problem.horizon, problem.state_dim, problem.control_dim
     reg0 = Regularization.init() if regularization is None else regularization
-    us0 = problem.clip(jnp.asarray(us_init, dtype=float).reshape(H, m))
+    x0 = jnp.asarray(x0, dtype=float)
+    us_init = jnp.asarray(us_init, dtype=float)
+    if x0.shape != (n,):
+        raise ConfigError(f"DDP x0 must have shape ({n},), got {x0.shape}")
+    if us_init.shape != (H, m) and not (m == 1 and us_init.shape == (H,)):
+        raise ConfigError(f"DDP us_init must have shape ({H}, {m}), got {us_init.shape}")
+    us0 = problem.clip(us_init.reshape(H, m))
     if xs_init is None:
         xs0 = problem.rollout(x0, us0)
         cost0 = problem.total_cost(xs0, us0)
@@ -386,7 +416,8 @@ def solve(
         # raising mu instead would stall every later step too.
         def bp_cond(carry):
             reg, bp, tries, _ = carry
-            return (tries == 0) | (~bp.ok & ~reg.exhausted(s))
+            retry = ~bp.ok & ~reg.exhausted(s) & (tries < MAX_BACKWARD_TRIES)
+            return (tries == 0) | retry
 
         def bp_body(carry):
             reg, _, tries, weight = carry
@@ -477,10 +508,7 @@ def solve(
         status=jnp.where(finite0, Status.RUNNING, Status.DIVERGED).astype(jnp.int32),
         history=History.empty(s.max_iterations),
     )
-    if s.max_iterations == 0:
-        out = init
-    else:
-        out = jax.lax.while_loop(lambda c: c.status == Status.RUNNING, iterate, init)
+    out = jax.lax.while_loop(lambda c: c.status == Status.RUNNING, iterate, init)
     return Solution(
         xs=out.xs,
         us=out.us,

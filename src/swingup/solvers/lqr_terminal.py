@@ -45,18 +45,22 @@ class TargetLQR(NamedTuple):
     residual: jax.Array  # () relative Riccati residual at the returned P
 
 
-def target_of(problem) -> jax.Array:
-    """The cost's target state (zero when the cost has none)."""
+def target_of(problem, dtype=float) -> jax.Array:
+    """The cost's target state (zeros of ``dtype`` when the cost has none).  A floating
+    target keeps its dtype: a float32 solve's problem is cast, and a float64 target
+    would widen every sample's error to float64."""
     target = getattr(problem.cost, "target", None)
-    n = problem.state_dim
-    return jnp.zeros(n) if target is None else jnp.asarray(target, dtype=float)
+    if target is None:
+        return jnp.zeros(problem.state_dim, dtype)
+    target = jnp.asarray(target)
+    return target if jnp.issubdtype(target.dtype, jnp.floating) else target.astype(dtype)
 
 
 def error_of(problem, x: jax.Array) -> jax.Array:
     """``x - x*`` with the cost's angle entries wrapped to [-pi, pi) (plain difference if the
     cost declares no angles)."""
     angles = tuple(getattr(problem.cost, "angle_indices", ()))
-    return state_error(x, target_of(problem), angles)
+    return state_error(x, target_of(problem, x.dtype), angles)
 
 
 def linearize(problem, x_ref: jax.Array, u_ref: jax.Array) -> tuple[jax.Array, jax.Array]:

@@ -321,7 +321,7 @@ def _policy(problem: Problem, settings: MPPISettings, x: jax.Array, v: jax.Array
 def _energy_error(problem: Problem, x: jax.Array) -> jax.Array:
     """``E(x) - E(x*)`` with the model's ``energy`` (``problem.dynamics.system.energy``)."""
     energy = problem.dynamics.system.energy
-    return energy(x) - energy(target_of(problem))
+    return energy(x) - energy(target_of(problem, x.dtype))
 
 
 def stage_cost(problem: Problem, settings: MPPISettings, x: jax.Array, u: jax.Array):

@@ -37,6 +37,7 @@ import jax
 import jax.numpy as jnp
 
 from swingup.errors import ConfigError
+from swingup.pytree import checked_dataclass
 from swingup.systems.storing import stored
 from swingup.systems.trig import sincos
 
@@ -69,7 +70,7 @@ def _solve_sym3(a, b, c, d, e, f, r0, r1, r2):
     return y0, y1, y2
 
 
-@jax.tree_util.register_dataclass
+@checked_dataclass
 @dataclass(frozen=True)
 class CartDoublePendulum:
     """Cart carrying two uniform rods in series; physical parameters are traced data.

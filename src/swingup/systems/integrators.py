@@ -35,6 +35,7 @@ from jax.custom_derivatives import SymbolicZero
 from jax.extend.core import valid_jaxtype
 
 from swingup.errors import ConfigError
+from swingup.pytree import checked_dataclass, positive_int
 
 
 def derivative(system, x, u):
@@ -142,7 +143,7 @@ def _is_zero(tangent) -> bool:
 INTEGRATORS = {"euler": euler, "semi_implicit_euler": semi_implicit_euler, "rk4": rk4}
 
 
-@jax.tree_util.register_dataclass
+@checked_dataclass
 @dataclass(frozen=True)
 class Discretization:
     """Discrete-time dynamics: ``substeps`` integrator steps of ``dt / substeps``.
@@ -160,8 +161,7 @@ class Discretization:
             raise ConfigError(
                 f"unknown integrator {self.integrator!r}; choose one of {sorted(INTEGRATORS)}"
             )
-        if not isinstance(self.substeps, int) or self.substeps < 1:
-            raise ConfigError(f"substeps must be a positive integer, got {self.substeps!r}")
+        object.__setattr__(self, "substeps", positive_int(self.substeps, "substeps"))
         if not isinstance(self.dt, jax.core.Tracer):
             try:
                 dt = float(self.dt)
