@@ -232,6 +232,33 @@ def test_closed_loop_never_feeds_nan_to_the_plant():
     assert int(np.sum(np.asarray(out.info.fallback))) > 0
 
 
+def test_a_model_that_never_rolls_out_gets_zero_force_not_its_random_first_guess():
+    """From |p| > 5 on, the model is NaN: the random first plan never had finite states,
+    so it is not a last good plan to fall back on, and the step applies zero force."""
+    controller = _controller(BlowsUp())
+    x0 = jnp.array([9.0, 0.0])
+    state = controller.init(x0, jax.random.key(0))
+    assert not bool(jnp.all(jnp.isfinite(state.xs))) and bool(jnp.any(state.us != 0))
+    for _ in range(3):
+        u, state, info = STEP(controller, x0, state)
+        assert float(u[0]) == 0.0 and bool(info.fallback)
+        assert Status(int(info.status)) == Status.DIVERGED
+
+
+def test_a_plain_class_system_gets_a_clear_error_from_the_compiled_step():
+    from swingup.control.realtime import CompiledStep
+
+    class Plain:  # not a pytree: an opaque leaf
+        state_dim, control_dim = 2, 1
+
+        def step(self, x, u):
+            return x + 0.1 * jnp.array([x[1], u[0]])
+
+    controller = _controller(Plain())
+    with pytest.raises(ConfigError, match="Plain is a leaf: register the class as a pytree"):
+        CompiledStep(controller, jnp.zeros(2), jax.random.key(0))
+
+
 # --- long horizons ------------------------------------------------------------------------
 
 

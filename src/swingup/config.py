@@ -116,10 +116,10 @@ class MPPIConfig:
     ``energy_weight`` > 0 adds ``energy_weight * (E(x) - E(x*))^2`` to MPPI's running cost.
     ``model_substeps`` > 0 gives MPPI's internal model its own number of integrator
     substeps (0 = the model's).  ``threads`` > 1 rolls the blocks of samples out on that
-    many host threads in the real-time step (``swingup.control.threaded``; same controls,
-    faster only where the rollouts take ~1 ms, e.g. K = 4096 at H = 50).  It needs more
-    than one block (K > ``rollout_chunk``, 256 on a CPU; else one thread runs), and the
-    scanned loops (``simulate``, ``swingup sweep``) stay one program.
+    many host threads in the real-time step (``swingup.control.threaded``; the same
+    controls up to rounding, faster only where the rollouts take ~1 ms, e.g. K = 4096 at
+    H = 50).  It needs more than one block (K > ``rollout_chunk``, 256 on a CPU; else one
+    thread runs), and the scanned loops (``simulate``, ``swingup sweep``) stay one program.
     """
 
     samples: int = 100

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swingup.costs import state_error
+from swingup.errors import ConfigError
 
 GOAL_WEIGHTS = (0.0, 0.0, 1.0, 0.1, 1.0, 0.1)
 GOAL_THRESHOLD = 0.2
@@ -27,8 +28,13 @@ def _goal_error(x, target, angle_indices):
 
 
 def goal_error(x: jax.Array, target: jax.Array | None = None, angle_indices=(2, 4)) -> jax.Array:
-    """||W e|| for one state (n,) or a batch (..., n)."""
+    """||W e|| for one state (6,) or a batch (..., 6) of the cart double pendulum."""
     x = jnp.asarray(x, dtype=float)
+    if x.shape[-1:] != (len(GOAL_WEIGHTS),):
+        raise ConfigError(
+            f"the paper's goal error weighs the {len(GOAL_WEIGHTS)} states of the cart double "
+            f"pendulum, got states of shape {x.shape}"
+        )
     target = jnp.zeros(x.shape[-1]) if target is None else jnp.asarray(target, dtype=float)
     return _goal_error(x, target, tuple(angle_indices))
 

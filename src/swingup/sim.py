@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swingup.control.mpc import StepInfo
-from swingup.control.realtime import compile_step
+from swingup.control.realtime import ARRAY_LIKE, compile_step
 from swingup.errors import ConfigError
 from swingup.plant import Plant
 from swingup.problem import check_state
@@ -135,8 +135,7 @@ def _dynamics_step(dynamics, x, u):
 def is_jax_pytree(obj: Any) -> bool:
     """True when every leaf of ``obj`` is an array or a number, so ``jax.jit`` can take it
     as an argument (a wrapped non-JAX simulator is one opaque, non-array leaf)."""
-    numbers = (jax.Array, np.ndarray, np.generic, float, int, bool)
-    return all(isinstance(leaf, numbers) for leaf in jax.tree.leaves(obj))
+    return all(isinstance(leaf, ARRAY_LIKE) for leaf in jax.tree.leaves(obj))
 
 
 def simulate_timed(

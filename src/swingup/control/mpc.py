@@ -30,7 +30,6 @@ from typing import ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from swingup.errors import ConfigError
 from swingup.problem import Problem
@@ -85,14 +84,17 @@ def _next_state(
     state: PlanState, ok, us, xs, K, key, reg
 ) -> tuple[jax.Array, PlanState, jax.Array]:
     """Pick the solved plan if ``ok`` and entirely finite, else the previous one (already
-    aligned to now); return its first control (zero if not finite), the shifted plan and
-    the fallback flag."""
+    aligned to now); return its first control (zero if not finite, or if the previous
+    plan's states are not), the shifted plan and the fallback flag."""
     finite_plan = jnp.all(jnp.isfinite(us)) & jnp.all(jnp.isfinite(xs)) & jnp.all(jnp.isfinite(K))
     ok = ok & finite_plan
     keep = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
+    # a previous plan whose own states are not finite was never a good one (the random
+    # first guess of a model that never rolled out): zero force rather than its controls
+    usable = ok | jnp.all(jnp.isfinite(state.xs))
     us, xs, K = keep(us, state.us), keep(xs, state.xs), keep(K, state.K)
     u = us[0]
-    finite = jnp.all(jnp.isfinite(u))
+    finite = jnp.all(jnp.isfinite(u)) & usable
     new = PlanState(
         shift(us), shift(xs), shift(K), key, jax.tree.map(keep, reg, state.regularization)
     )
@@ -153,25 +155,8 @@ class MPPIController:
     threads: int = field(default=1, metadata=dict(static=True))
 
     def __post_init__(self) -> None:
-        s = self.settings
-        if not isinstance(s, mppi.MPPISettings):
-            return  # a pytree placeholder during unflattening
         if not (isinstance(self.threads, int) and self.threads >= 1):
             raise ConfigError(f"MPPI threads must be an integer >= 1, got {self.threads!r}")
-        if s.samples < 1 or s.iterations < 1 or s.rollout_chunk < 0:
-            raise ConfigError(
-                "MPPI samples and iterations must be >= 1 and rollout_chunk >= 0 (0: chosen "
-                f"for the backend), got {s.samples}, {s.iterations}, {s.rollout_chunk}"
-            )
-        for name in ("sigma", "temperature"):
-            value = getattr(s, name)
-            concrete = isinstance(value, int | float | np.ndarray | jax.Array)  # not ArgInfo
-            if (
-                concrete
-                and not isinstance(value, jax.core.Tracer)
-                and not np.all(np.asarray(value) > 0)
-            ):
-                raise ConfigError(f"MPPI {name} must be positive, got {value}")
 
     def init(self, x0: jax.Array, key: jax.Array) -> PlanState:
         us = jnp.zeros((self.problem.horizon, self.problem.control_dim))

@@ -78,11 +78,29 @@ def _is_key(leaf) -> bool:
     return jax.dtypes.issubdtype(leaf.dtype, jax.dtypes.prng_key)
 
 
+#: Leaves that are data: what ``Packing`` carries and ``jax.jit`` takes as arguments.
+ARRAY_LIKE = (jax.Array, np.ndarray, np.generic, float, int, bool)
+
+
+def check_data(tree: Any) -> None:
+    """ConfigError unless every leaf of ``tree`` is an array or a number (or the shape of
+    one): an opaque object (a system written as a plain class) cannot be compiled in."""
+    described = (*ARRAY_LIKE, jax.ShapeDtypeStruct)  # shapes of a traced step's outputs
+    opaque = [type(a).__name__ for a in jax.tree.leaves(tree) if not isinstance(a, described)]
+    if opaque:
+        raise ConfigError(
+            f"a compiled step needs a pytree of arrays, but {opaque[0]} is a leaf: register "
+            "the class as a pytree (e.g. jax.tree_util.register_dataclass) so that its "
+            "parameters are arrays"
+        )
+
+
 class Packing:
     """A pytree of arrays <-> one float64 vector, for a fixed structure (``example``)."""
 
     def __init__(self, example: Any):
         leaves, self.treedef = jax.tree.flatten(example)
+        check_data(leaves)
         leaves = [a if hasattr(a, "dtype") else np.asarray(a) for a in leaves]
         self.key_impls = [jax.random.key_impl(a) if _is_key(a) else None for a in leaves]
         raw = [jax.random.key_data(a) if _is_key(a) else a for a in leaves]
@@ -273,6 +291,7 @@ class CompiledStep:
         problem = getattr(controller, "problem", None)
         self.state_dim = x0.shape[0] if problem is None else problem.state_dim
         x0 = _checked_state(x0, self.state_dim, "x0")
+        check_data(controller)
         state = _init(controller, x0, key)
         program, self.from_cache = self._compile(controller, x0, state)
         self._program, self._carry = program, program.carry

@@ -14,9 +14,11 @@ key and its index only (``mppi._counters``), each part's rollouts are the same
 arithmetic, and the weights and the update are computed over all samples at once, in
 the same order.  Where B is not a multiple of the part size, the last part draws fewer
 than a part's blocks of padding (weight 0).  Closed loops of the `paper` and `default`
-presets gave bit-identical controls (``tests/test_threaded.py`` checks one); steps inside
-the hand-over region differ at rounding level (4e-12 N; XLA compiles that path into
-another program), and so may the region test itself for a state on its boundary.  K = 4096,
+presets gave bit-identical controls (``tests/test_threaded.py`` checks one); with
+K = 1024 they differ from the first step at rounding level (~1e-14 N), as do steps inside
+the hand-over region (4e-12 N; XLA compiles that path into another program), and so may
+the region test itself for a state on its boundary.  A closed loop can amplify such
+differences (0.27 N after 100 steps in one check).  K = 4096,
 H = 50, float32 on two cores: 0.65x the time of one thread, K = 1024 0.99x
 (benchmarks/RESULTS.md, session 15).
 

@@ -19,7 +19,8 @@ problem's own ``dynamics.step`` and ``cost.stage``.
 
 Example
 -------
->>> K, P = lqr_at_target(problem)  # doctest: +SKIP
+>>> lqr = lqr_at_target(problem)  # doctest: +SKIP
+>>> u = u_ref - lqr.K @ error_of(problem, x)  # doctest: +SKIP
 """
 
 from __future__ import annotations

@@ -75,12 +75,13 @@ from jax import lax
 
 from swingup.errors import ConfigError
 from swingup.problem import Problem
+from swingup.pytree import checked_dataclass, concrete
 from swingup.solvers import threefry
 from swingup.solvers.lqr_terminal import error_of, target_of
 from swingup.status import Status
 
 
-@jax.tree_util.register_dataclass
+@checked_dataclass
 @dataclass(frozen=True)
 class MPPISettings:
     """Sampling settings; shapes and switches static, everything else traced data.
@@ -112,6 +113,17 @@ class MPPISettings:
     lqr_gain: jax.Array | None = None
     error_limit: jax.Array | None = None
     region_limit: jax.Array | None = None
+
+    def __post_init__(self) -> None:
+        if self.samples < 1 or self.iterations < 1 or self.rollout_chunk < 0:
+            raise ConfigError(
+                "MPPI samples and iterations must be >= 1 and rollout_chunk >= 0 (0: chosen "
+                f"for the backend), got {self.samples}, {self.iterations}, {self.rollout_chunk}"
+            )
+        for name in ("sigma", "temperature"):
+            value = concrete(getattr(self, name))
+            if value is not None and not np.all(np.isfinite(value) & (value > 0)):
+                raise ConfigError(f"MPPI {name} must be positive, got {value.tolist()}")
 
 
 class MPPIResult(NamedTuple):
