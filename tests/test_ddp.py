@@ -472,6 +472,45 @@ def test_regularization_schedule():
     assert bool(ddp.Regularization.init(2e10, 0.0).exhausted(s))
 
 
+def _one_knot_gains(mu1, mu2, u, u_max):
+    """(k, K) of ``backward_pass`` at the one knot of an H = 1 linear problem (n = 2,
+    m = 1) linearised at control ``u``, and the hand-derived unconstrained Q terms."""
+    A = jnp.array([[1.0, 0.1], [0.0, 1.0]])
+    B = jnp.array([[0.05], [0.1]])
+    cost = TrackingCost(jnp.array([1.0, 0.5]), 0.2, terminal_scale=3.0, angle_indices=())
+    problem = Problem(LinearSystem(A, B), cost, 1, u_max)
+    x0, us = jnp.array([1.0, -0.5]), jnp.full((1, 1), u)
+    xs = problem.rollout(x0, us)
+    d = ddp.linearize(problem, xs, us)
+    reg = ddp.Regularization(jnp.asarray(mu1), jnp.asarray(mu2), jnp.asarray(1.0))
+    bp = ddp.backward_pass(problem, xs, us, d, reg, second_order=False)
+    P, p = d.lN_xx, d.lN_x  # V' at the last knot is the terminal cost's expansion
+    Q_u = d.l_u[0] + B.T @ p
+    Q_uu = d.l_uu[0] + B.T @ P @ B + mu1 * B.T @ B + mu2 * jnp.eye(1)
+    Q_ux = d.l_ux[0] + B.T @ P @ A + mu1 * B.T @ A
+    return bp, Q_u, Q_uu, Q_ux
+
+
+@pytest.mark.parametrize("mu1, mu2", [(0.0, 0.0), (0.7, 0.0), (0.0, 0.3), (0.5, 2.0)])
+def test_the_regularisation_enters_the_gains_as_in_tassa_2012(mu1, mu2):
+    """mu1 on V'_xx in Q_uu and Q_ux, mu2 on Q_uu: k = -Q_uu^-1 Q_u, K = -Q_uu^-1 Q_ux."""
+    bp, Q_u, Q_uu, Q_ux = _one_knot_gains(mu1, mu2, 0.0, None)
+    np.testing.assert_allclose(bp.k[0], -jnp.linalg.solve(Q_uu, Q_u), rtol=1e-12)
+    np.testing.assert_allclose(bp.K[0], -jnp.linalg.solve(Q_uu, Q_ux), rtol=1e-12)
+
+
+@pytest.mark.parametrize("u", [-0.3, 0.0, 0.3])
+def test_the_box_of_the_step_is_the_limit_less_the_current_control(u):
+    """|u + k| <= u_max: the bounds of k are -u_max - u and u_max - u, and a clamped input
+    gets no feedback."""
+    u_max = 0.2  # the free optimum u + k is -0.30 N, from any u
+    free, *_ = _one_knot_gains(0.0, 0.0, u, None)
+    bp, *_ = _one_knot_gains(0.0, 0.0, u, u_max)
+    assert float(free.k[0, 0]) < -u_max - u  # the lower limit binds
+    np.testing.assert_allclose(bp.k[0, 0], -u_max - u, rtol=1e-12)
+    np.testing.assert_array_equal(bp.K[0], 0.0)
+
+
 def test_every_status_has_a_message():
     for status in Status:
         assert isinstance(status.message, str) and status.message
