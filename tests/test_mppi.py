@@ -171,6 +171,39 @@ def test_every_sample_and_the_nominal_respect_the_limits(pendulum_problem):
     assert np.all(np.abs(np.asarray(res.us)) <= u_max + 1e-12)
 
 
+def test_the_rollouts_apply_the_samples_clipped_to_the_limit(pendulum_problem):
+    """Each sample is rolled out as clip(u + e): its cost is that of the clipped noise,
+    not of the raw one (which the weights would otherwise score)."""
+    problem = replace(pendulum_problem, u_max=5.0)
+    x0 = jnp.array([0.0, 0.0, 1.0, 0.0, 1.0, 0.0])
+    us = jnp.full((10, 1), 2.0)
+    eps = 80.0 * jax.random.normal(jax.random.key(4), (10, 32, 1))  # time-major (H, C, m)
+    inside = problem.clip(us[:, None] + eps) - us[:, None]
+    s, weights = mppi.MPPISettings(samples=32), jnp.zeros((10, 1))
+    raw = mppi.rollout_costs(problem, s, x0, us, eps, weights)[0]
+    clipped = mppi.rollout_costs(problem, s, x0, us, inside, weights)[0]
+    np.testing.assert_allclose(raw, clipped, rtol=1e-12)
+    unlimited = mppi.rollout_costs(pendulum_problem, s, x0, us, eps, weights)[0]
+    assert not np.allclose(unlimited, clipped)  # the limit is active
+
+
+def test_the_hand_over_policy_respects_the_limit_and_sees_wrapped_angles(pendulum_problem):
+    problem = replace(pendulum_problem, u_max=1.0)
+    s = mppi.MPPISettings(
+        handover=True,
+        value_matrix=jnp.eye(6),
+        lqr_gain=jnp.full((1, 6), 100.0),
+        handover_level=1.0,
+    )
+    near = jnp.array([0.0, 0.0, 0.1, 0.0, -0.05, 0.0])  # V = 0.0125: the LQR acts
+    assert float(mppi._policy(problem, s, near, jnp.array([0.3]))[0]) == -1.0  # clipped -5
+    wrapped = near.at[2].add(2 * jnp.pi)  # the same pose, one turn on
+    np.testing.assert_allclose(mppi.error(problem, s, wrapped), mppi.error(problem, s, near))
+    assert bool(mppi.in_region(problem, s, wrapped))
+    far = near.at[2].set(2.0)  # V = 4: outside, the sample's own control
+    assert float(mppi._policy(problem, s, far, jnp.array([0.3]))[0]) == 0.3
+
+
 # ---- a convex problem: descent and convergence to the LQR optimum --------------------------
 
 
