@@ -511,6 +511,63 @@ def test_the_box_of_the_step_is_the_limit_less_the_current_control(u):
     np.testing.assert_array_equal(bp.K[0], 0.0)
 
 
+def test_an_indefinite_exact_hessian_gets_a_gauss_newton_pass_before_mu_grows():
+    """From hanging over 40 RK4 steps the exact Q_uu is indefinite at most iterations;
+    each is retried at the same mu without the tensor terms (``history.newton`` 0), so mu
+    never has to grow and the cost still falls at every iteration."""
+    sol = solve(cart_problem("rk4", 40), X_HANG, random_guess(40), DDP)
+    n = int(sol.iterations)
+    newton, mu1 = np.asarray(sol.history.newton[:n]), np.asarray(sol.history.mu1[:n])
+    assert np.sum(newton == 0) > n // 2 and np.all(mu1 == 0.0)
+    assert np.all(np.diff(np.asarray(sol.history.cost[:n])) <= 0)
+
+
+def test_the_warm_start_takes_the_feedback_rollout_where_the_replay_drifts_away():
+    """An unstable linear system, the previous plan's LQR gains, a start 0.5 off the
+    previous one: the open-loop replay drifts (cost ~1e4), the feedback rollout does not.
+    With no step accepted (accept_ratio 1e9), the solve returns the rollout it started
+    from: the feedback one, u_t = u_bar_t + K_t (x_t - x_bar_t)."""
+    A, B = jnp.array([[1.3, 0.1], [0.0, 1.2]]), jnp.array([[0.0], [0.1]])
+    cost = TrackingCost(jnp.ones(2), 0.1, terminal_scale=1.0, angle_indices=())
+    H = 30
+    problem = Problem(LinearSystem(A, B), cost, H)
+    K, _ = lqr_gains(A, B, jnp.eye(2), 0.1 * jnp.eye(1), jnp.eye(2), horizon=H)
+    us_bar = jnp.zeros((H, 1))
+    xs_bar = problem.rollout(jnp.zeros(2), us_bar)
+    x0 = jnp.array([0.5, 0.0])
+    stuck = ddp.DDPSettings(max_iterations=1, second_order=False, accept_ratio=1e9)
+    sol = solve(problem, x0, us_bar, stuck, None, xs_bar, -K)
+    x, expected = x0, []
+    for t in range(H):
+        u = us_bar[t] - K[t] @ (x - xs_bar[t])
+        expected.append(u)
+        x = A @ x + B @ u
+    np.testing.assert_allclose(sol.us, jnp.stack(expected), rtol=1e-10, atol=1e-12)
+    assert float(problem.total_cost(problem.rollout(x0, us_bar), us_bar)) > 100 * float(sol.cost)
+
+
+def test_the_random_warm_start_draws_a_new_guess_at_every_step():
+    """``warm_start="random"`` (the paper authors' code): each step solves from a fresh
+    uniform guess drawn from the state's key, which then advances; "shift" draws nothing."""
+    from swingup.control.mpc import _random_plan
+
+    problem = cart_problem()
+    one = ddp.DDPSettings(max_iterations=1, second_order=False)
+    random, shifted = (DDPController(problem, one, warm_start=w) for w in ("random", "shift"))
+    state = random.init(X_HANG, jax.random.key(2))
+    key, sub = jax.random.split(state.key)
+    u, new, _ = jax.jit(random.step)(X_HANG, state)
+    guess = _random_plan(sub, problem, random.init_scale)
+    reference = solve(problem, X_HANG, guess, one, state.regularization)
+    np.testing.assert_allclose(u, reference.us[0], rtol=1e-12)
+    np.testing.assert_array_equal(jax.random.key_data(new.key), jax.random.key_data(key))
+    u_shift, new_shift, _ = jax.jit(shifted.step)(X_HANG, state)
+    np.testing.assert_array_equal(
+        jax.random.key_data(new_shift.key), jax.random.key_data(state.key)
+    )
+    assert float(jnp.abs(u_shift - u)[0]) > 1e-6
+
+
 def test_every_status_has_a_message():
     for status in Status:
         assert isinstance(status.message, str) and status.message
