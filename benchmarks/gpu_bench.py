@@ -28,14 +28,23 @@ FULL = dict(samples=16384, horizon=100, episodes=4096, ddp_horizon=50, calls=50)
 SMALL = dict(samples=256, horizon=20, episodes=8, ddp_horizon=10, calls=5)
 
 
+#: Control interval of the MPPI case: 10 ms, as ``swingup bench``'s H = 50 cases.  At the
+#: paper's 50 ms, 100 steps (5 s) of rollouts under sigma = 80 N noise leave the state
+#: space: every sample's cost was infinite, and the step timed an update that is thrown
+#: away (a review found it, session 19).
+MPPI_DT = 0.01
+
+
 def mppi_step(samples: int, horizon: int, calls: int) -> dict:
-    """Warm MPC step of the paper's MPPI at K samples and horizon H, float32.  The block
-    size is MPPI's automatic one: off the CPU all K samples are rolled out as one block
-    (blocks of 256 keep a CPU core's states in its cache, while on a GPU the samples are
-    the parallelism; the block size does not change the draws)."""
+    """Warm MPC step of the paper's MPPI at K samples and horizon H (steps of ``MPPI_DT``),
+    float32.  The block size is MPPI's automatic one: off the CPU all K samples are rolled
+    out as one block (blocks of 256 keep a CPU core's states in its cache, while on a GPU
+    the samples are the parallelism; the block size does not change the draws).  The
+    report says whether the steps' costs were finite: a timing of diverged rollouts is
+    not one of MPPI."""
     config = apply_overrides(
         get_preset("paper"),
-        {"controller": "mppi", "mppi.samples": samples, "mppi.horizon": horizon},
+        {"controller": "mppi", "mppi.samples": samples, "mppi.horizon": horizon, "dt": MPPI_DT},
     )
     controller = build_controller(config)
     controller = dataclasses.replace(
@@ -47,11 +56,16 @@ def mppi_step(samples: int, horizon: int, calls: int) -> dict:
     t0 = time.perf_counter()
     step = jax.jit(lambda x, s: controller.step(x, s)).lower(x, state).compile()
     compile_s = time.perf_counter() - t0
-    _, state, _ = step(x, state)
+    costs = []
+    for _ in range(3):
+        _, state, info = step(x, state)
+        costs.append(float(info.cost))
     ms = median_ms(step, x, state, calls=calls)
     return {
         "samples": samples,
         "horizon": horizon,
+        "dt": MPPI_DT,
+        "finite_costs": bool(np.all(np.isfinite(costs))),
         "rollout_chunk": chunk,
         "compile_s": compile_s,
         "warm_step_ms": ms,

@@ -83,6 +83,8 @@ def test_gpu_script_runs_small():
     m = gpu_bench.mppi_step(samples=64, horizon=10, calls=2)
     b = gpu_bench.batched_ddp(episodes=2, horizon=5, calls=1, second_order=False)
     assert m["warm_step_ms"] > 0 and m["sample_steps_per_s"] > 0
+    assert m["finite_costs"]  # MPPI that works, not diverged rollouts
+    assert gpu_bench.mppi_step(samples=64, horizon=100, calls=1)["finite_costs"]  # full H
     assert b["solves_per_s"] > 0
 
 
