@@ -186,6 +186,18 @@ def test_torch_model_matches_ours_and_pytorch_mppi_runs():
         ours = jax.vmap(bc._plant(horizon).step)(jnp.asarray(x), jnp.asarray(u))
         theirs = step(torch.tensor(x), torch.tensor(u)).numpy()
         np.testing.assert_allclose(theirs, ours, rtol=1e-12, atol=1e-12)
+    # ... and its cost is the one swingup's MPPI minimises (angles wrapped: some of these
+    # states are a turn or more away), with the noise covariance sigma^2
+    x[:, 2::2] = rng.uniform(-8.0, 8.0, (50, 2))
+    step, running, terminal = bc._torch_pendulum(torch, torch.float64, bc.dt_for(10))
+    problem = bc.swingup_mppi_problem(10)
+    stage = jax.vmap(problem.cost.stage)(jnp.asarray(x), jnp.asarray(u))
+    np.testing.assert_allclose(running(torch.tensor(x), torch.tensor(u)).numpy(), stage, rtol=1e-12)
+    last = torch.tensor(x)[:, None, :]  # pytorch_mppi adds the running state cost at the end
+    final = running(last[:, 0], torch.zeros(50, 1)) + terminal(last, None)
+    np.testing.assert_allclose(final.numpy(), jax.vmap(problem.cost.terminal)(jnp.asarray(x)))
+    ctrl = bc.pytorch_mppi_controller(8, 10, torch.float64)
+    np.testing.assert_allclose(ctrl.noise_sigma.numpy(), [[bc.MPPI_SIGMA**2]])
     states = np.tile(np.asarray(bc.X0), (3, 1))
     run = bc.pytorch_mppi_mpc(samples=32, horizon=5, states=states, dtype="float32", threads=1)
     assert np.all(run["times"] > 0) and run["finite"]

@@ -453,29 +453,38 @@ def _torch_pendulum(torch, dtype, dt: float):
     return step, running, terminal
 
 
+def pytorch_mppi_controller(samples: int, horizon: int, dtype):
+    """pytorch_mppi's ``MPPI`` on the paper's problem at ``dt_for(horizon)``: noise
+    covariance sigma^2 (its argument is a covariance), swingup's temperature, zero initial
+    controls (its default is a random draw)."""
+    import torch
+    from pytorch_mppi import MPPI
+
+    step, running, terminal = _torch_pendulum(torch, dtype, dt_for(horizon))
+    return MPPI(
+        step,
+        running,
+        6,
+        torch.tensor([[MPPI_SIGMA**2]], dtype=dtype),
+        num_samples=samples,
+        horizon=horizon,
+        device="cpu",
+        terminal_state_cost=terminal,
+        lambda_=MPPI_TEMPERATURE,
+        U_init=torch.zeros(horizon, 1, dtype=dtype),
+    )
+
+
 def pytorch_mppi_mpc(
     samples: int, horizon: int, states: np.ndarray, dtype: str, threads: int
 ) -> dict:
     """pytorch_mppi's ``command`` from each of ``states`` in turn (swingup's closed-loop
     states, as for crocoddyl), its own warm start shifted between the calls."""
     import torch
-    from pytorch_mppi import MPPI
 
     torch.set_num_threads(threads)
     tdtype = getattr(torch, dtype)
-    step, running, terminal = _torch_pendulum(torch, tdtype, dt_for(horizon))
-    ctrl = MPPI(
-        step,
-        running,
-        6,
-        torch.tensor([[MPPI_SIGMA**2]], dtype=tdtype),
-        num_samples=samples,
-        horizon=horizon,
-        device="cpu",
-        terminal_state_cost=terminal,
-        lambda_=MPPI_TEMPERATURE,
-        U_init=torch.zeros(horizon, 1, dtype=tdtype),  # as swingup's (default: a random draw)
-    )
+    ctrl = pytorch_mppi_controller(samples, horizon, tdtype)
     times, finite = [], True
     for x in states:
         state = torch.tensor(x, dtype=tdtype)
@@ -486,16 +495,21 @@ def pytorch_mppi_mpc(
     return {"times": np.array(times), "finite": finite}
 
 
+def swingup_mppi_problem(horizon: int):
+    """The paper's problem at ``dt_for(horizon)``, as swingup's MPPI solves it."""
+    from swingup.config import apply_overrides
+    from swingup.experiments import build_problem, get_preset
+
+    return build_problem(apply_overrides(get_preset("paper"), {"dt": dt_for(horizon)}), horizon)
+
+
 def swingup_mppi_mpc(samples: int, horizon: int, steps: int, dtype: str) -> dict:
     """swingup's MPPI on the paper's problem at ``dt_for(horizon)``
     (``_closed_loop_and_replay``)."""
-    from swingup.config import apply_overrides
     from swingup.control import MPPIController
-    from swingup.experiments import build_problem, get_preset
     from swingup.solvers.mppi import MPPISettings
 
-    config = apply_overrides(get_preset("paper"), {"dt": dt_for(horizon)})
-    problem = build_problem(config, horizon)
+    problem = swingup_mppi_problem(horizon)
     settings = MPPISettings(
         samples=samples, sigma=MPPI_SIGMA, temperature=MPPI_TEMPERATURE, dtype=dtype
     )
