@@ -152,6 +152,7 @@ def test_crocoddyl_solves_the_same_problem():
     assert np.max(np.abs(np.array(solver.us)[:, 1:])) < 1e-6  # torques: penalised to ~0
     row = bc.compare_crocoddyl(horizons=(10,), steps=5)["H10"]
     assert row["max_rel_cost_gap_ilqr_vs_fddp_warm"] < 1e-3
+    assert row["max_rel_cost_gap_ilqr_vs_crocoddyl_ddp_warm"] < 1e-3  # its DDP is timed too
     assert row["ratio_crocoddyl_best_over_swingup_ilqr"] > 0
     # interleaved rounds: every tool timed once per round, the ratio from the rounds
     assert len(row["swingup_ilqr"]["warm_median_ms_rounds"]) == row["rounds"] == bc.ROUNDS

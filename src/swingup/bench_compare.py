@@ -354,6 +354,12 @@ def _summary(run: dict, rounds_ms: list[float]) -> dict:
     return out
 
 
+def _max_rel_gap(ours, theirs) -> float:
+    """Largest relative gap of the warm solves' costs (the first, cold solve excluded)."""
+    ours, theirs = np.asarray(ours)[1:], np.asarray(theirs)[1:]
+    return float(np.max(np.abs(ours - theirs) / np.abs(theirs)))
+
+
 def compare_crocoddyl(horizons=(10, 50), steps: int = 100, rounds: int = ROUNDS) -> dict:
     """swingup iLQR / DDP vs crocoddyl FDDP / DDP and the hand-written Numba iLQR
     (``swingup.bench_handwritten``), warm MPC step, same process, on the states of
@@ -369,15 +375,16 @@ def compare_crocoddyl(horizons=(10, 50), steps: int = 100, rounds: int = ROUNDS)
     for H in horizons:
         ilqr, ddp = swingup_mpc(H, steps, False), swingup_mpc(H, steps, True)
         states, plan = ilqr["states"], swingup_initial_plan(H)
-        fddp = crocoddyl_mpc(states, H, "SolverFDDP")
-        croc_ddp = crocoddyl_mpc(states, H, "SolverDDP")
+        # each tool timed with the arguments of its checked run
+        fddp_args, ddp_args = (states, H, "SolverFDDP"), (states, H, "SolverDDP")
+        fddp, croc_ddp = crocoddyl_mpc(*fddp_args), crocoddyl_mpc(*ddp_args)
         hand = handwritten_mpc(states, H, *plan)
         ms = interleaved_rounds(
             {
                 "swingup_ilqr": ilqr["replay"],
                 "swingup_ddp": ddp["replay"],
-                "crocoddyl_fddp": _timer(crocoddyl_mpc, states, H, "SolverFDDP"),
-                "crocoddyl_ddp": _timer(crocoddyl_mpc, states, H, "SolverDDP"),
+                "crocoddyl_fddp": _timer(crocoddyl_mpc, *fddp_args),
+                "crocoddyl_ddp": _timer(crocoddyl_mpc, *ddp_args),
                 "handwritten_numba_ilqr": _timer(handwritten_mpc, states, H, *plan),
             },
             rounds,
@@ -392,9 +399,10 @@ def compare_crocoddyl(horizons=(10, 50), steps: int = 100, rounds: int = ROUNDS)
                 **_summary(hand, ms["handwritten_numba_ilqr"]),
                 "compile_s": hand["compile_s"],
             },
-            # same states, same problem: the optimal costs must agree
-            "max_rel_cost_gap_ilqr_vs_fddp_warm": float(
-                np.max(np.abs(ilqr["cost"] - fddp["cost"])[1:] / np.abs(fddp["cost"][1:]))
+            # same states, same problem: the optimal costs must agree, with both solvers
+            "max_rel_cost_gap_ilqr_vs_fddp_warm": _max_rel_gap(ilqr["cost"], fddp["cost"]),
+            "max_rel_cost_gap_ilqr_vs_crocoddyl_ddp_warm": _max_rel_gap(
+                ilqr["cost"], croc_ddp["cost"]
             ),
             # same algorithm from the same plan: the same controls
             "handwritten_max_control_gap": float(
