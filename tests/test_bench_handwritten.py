@@ -120,6 +120,20 @@ def test_mppi_update_matches_swingups_for_the_same_noise():
     np.testing.assert_allclose(weights / weights.sum(), np.asarray(ours.weights), atol=1e-12)
 
 
+def test_mppi_step_draws_its_noise_at_sigma_and_updates_with_it():
+    """The path every timed run takes (``draw``): the noise written to ``eps`` has the
+    standard deviation sigma, and the same step given that noise makes the same update."""
+    K, H = 2000, 50
+    args = (hw.model_coefficients(), bc.dt_for(H), np.asarray(bc.PAPER_Q), bc.PAPER_R)
+    args += (bc.TERMINAL_SCALE, 1e6, bc.MPPI_SIGMA)
+    x0, step = np.asarray(bc.X0), hw.kernels().mppi_step
+    eps, plan = np.zeros((K, H)), np.zeros(H)
+    drawn = step(x0, plan, eps, np.zeros(K), np.zeros((K, 2, 6)), True, *args)
+    assert np.std(eps) == pytest.approx(bc.MPPI_SIGMA, rel=0.02) and abs(np.mean(eps)) < 1.0
+    again = step(x0, np.zeros(H), eps, np.zeros(K), np.zeros((K, 2, 6)), False, *args)
+    assert again == drawn
+
+
 @pytest.mark.parametrize("parallel", [False, True])
 def test_mppi_mpc_runs_on_swingups_states(parallel):
     states = np.tile(np.asarray(bc.X0), (4, 1))
