@@ -40,6 +40,17 @@ def test_bench_case_reports_every_figure():
     assert all(v > 0 for v in r["breakdown_ms"].values())
 
 
+def test_step_figures_keep_the_cold_step_apart_and_divide_by_iterations():
+    times = np.array([0.5, 0.002, 0.004, 0.006, 0.003, 0.001])  # s; step 0 cold
+    iterations = np.array([20, 2, 4, 3, 3, 0])
+    f = bench.step_figures(times, iterations)
+    assert f["first_step_ms"] == pytest.approx(500.0)
+    assert f["warm_median_ms"] == pytest.approx(3.0)  # of 2, 4, 6, 3, 1 ms
+    assert f["iterations_median"] == 3.0
+    assert f["per_iteration_ms"] == pytest.approx(1.0)  # 1, 1, 2, 1, 1 ms per iteration
+    assert f["warm_p10_ms"] == pytest.approx(1.4) and f["warm_p90_ms"] == pytest.approx(5.2)
+
+
 def test_mppi_float32_update_matches_float64():
     """The same perturbations give the same update in single and double precision."""
     controller = build_controller(apply_overrides(get_preset("paper"), {"controller": "mppi"}))

@@ -163,6 +163,21 @@ def _mppi_breakdown(problem, settings, x0, us, calls) -> dict:
     }
 
 
+def step_figures(solve_time: np.ndarray, iterations: np.ndarray) -> dict:
+    """The per-step figures of an episode's solve times [s] and iterations: step 0 (cold)
+    apart, the warm steps' median and 10th/90th percentiles [ms], their median iterations
+    and median time per iteration [ms] (a step of 0 iterations counts as one)."""
+    warm, warm_iterations = solve_time[1:], iterations[1:]
+    return {
+        "first_step_ms": 1e3 * float(solve_time[0]),
+        "warm_median_ms": 1e3 * float(np.median(warm)),
+        "warm_p10_ms": 1e3 * float(np.percentile(warm, 10)),
+        "warm_p90_ms": 1e3 * float(np.percentile(warm, 90)),
+        "iterations_median": float(np.median(warm_iterations)),
+        "per_iteration_ms": 1e3 * float(np.median(warm / np.maximum(warm_iterations, 1))),
+    }
+
+
 def bench_case(name: str, steps: int = 200, calls: int = 200) -> dict:
     """Time one closed-loop episode of case ``name``; warm figures exclude step 0."""
     config, controller, plant = case_controller(name, steps)
@@ -170,23 +185,16 @@ def bench_case(name: str, steps: int = 200, calls: int = 200) -> dict:
     t0 = time.perf_counter()
     run = simulate_timed(controller, plant, x0, steps, jax.random.key(0))
     wall = time.perf_counter() - t0
-    warm = np.asarray(run.solve_time[1:])
-    iterations = np.asarray(run.info.iterations)
-    warm_ms = 1e3 * float(np.median(warm))
     out = {
         "preset": config.preset,
         "controller": config.controller,
         "horizon": controller.problem.horizon,
         "compile_s": run.compile_time,
-        "first_step_ms": 1e3 * float(run.solve_time[0]),
-        "warm_median_ms": warm_ms,
-        "warm_p10_ms": 1e3 * float(np.percentile(warm, 10)),
-        "warm_p90_ms": 1e3 * float(np.percentile(warm, 90)),
-        "iterations_median": float(np.median(iterations[1:])),
-        "per_iteration_ms": 1e3 * float(np.median(warm / np.maximum(iterations[1:], 1))),
+        **step_figures(np.asarray(run.solve_time), np.asarray(run.info.iterations)),
         "episode_wall_s": wall,
         "closed_loop_finite": bool(np.isfinite(np.asarray(run.states)).all()),
     }
+    warm_ms = out["warm_median_ms"]
     # A warm point: the state and plan halfway through the episode.
     k = steps // 2
     xk = jnp.asarray(run.states[k])
