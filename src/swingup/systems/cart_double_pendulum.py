@@ -37,7 +37,7 @@ import jax
 import jax.numpy as jnp
 
 from swingup.errors import ConfigError
-from swingup.pytree import checked_dataclass
+from swingup.pytree import checked_dataclass, concrete
 from swingup.systems.storing import stored
 from swingup.systems.trig import sincos
 
@@ -45,14 +45,10 @@ PHYSICAL_PARAMETERS = ("m0", "m1", "m2", "L1", "L2", "g")
 
 
 def _check_positive(name: str, value) -> None:
-    """Raise a ConfigError for a concrete non-positive or non-finite parameter."""
-    if isinstance(value, jax.core.Tracer):
-        return
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        return  # batched (array-valued) parameters are checked by whoever built them
-    if not math.isfinite(v) or v <= 0.0:
+    """Raise a ConfigError for a concrete non-positive or non-finite parameter (batched,
+    array-valued parameters are checked by whoever built them)."""
+    v = concrete(value)
+    if v is not None and v.size == 1 and not (math.isfinite(v.item()) and v.item() > 0.0):
         raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
 
 

@@ -35,7 +35,7 @@ from jax.custom_derivatives import SymbolicZero
 from jax.extend.core import valid_jaxtype
 
 from swingup.errors import ConfigError
-from swingup.pytree import checked_dataclass, positive_int
+from swingup.pytree import checked_dataclass, concrete, positive_int
 
 
 def derivative(system, x, u):
@@ -162,13 +162,9 @@ class Discretization:
                 f"unknown integrator {self.integrator!r}; choose one of {sorted(INTEGRATORS)}"
             )
         object.__setattr__(self, "substeps", positive_int(self.substeps, "substeps"))
-        if not isinstance(self.dt, jax.core.Tracer):
-            try:
-                dt = float(self.dt)
-            except (TypeError, ValueError):
-                return
-            if not math.isfinite(dt) or dt <= 0.0:
-                raise ConfigError(f"dt must be a positive number of seconds, got {self.dt!r}")
+        dt = concrete(self.dt)
+        if dt is not None and dt.size == 1 and not (math.isfinite(dt.item()) and dt.item() > 0):
+            raise ConfigError(f"dt must be a positive number of seconds, got {self.dt!r}")
 
     @property
     def state_dim(self) -> int:
