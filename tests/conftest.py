@@ -5,6 +5,8 @@ Importing ``swingup`` enables ``jax_enable_x64``; every test runs in float64.
 
 from __future__ import annotations
 
+import os
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -18,6 +20,16 @@ assert jax.config.jax_enable_x64, "swingup must enable float64 on import"
 
 settings.register_profile("swingup", deadline=None, max_examples=100, derandomize=True)
 settings.load_profile("swingup")
+
+#: Workers for ``pytest -n auto`` (pytest-xdist): one per core, at most this many.  Each
+#: worker is a JAX process that compiles and keeps its own programs (up to 2.4 GB resident
+#: seen); the suite is bound by XLA's compiles, which mostly run on one core.
+MAX_TEST_WORKERS = 4
+
+
+def pytest_xdist_auto_num_workers(config) -> int:
+    return max(1, min(MAX_TEST_WORKERS, os.cpu_count() or 1))
+
 
 #: The authors' parameters (PAPER.md) are the class defaults.
 DEFAULT_PARAMS = dict(m0=1.0, m1=0.1, m2=0.1, L1=0.5, L2=0.5, g=9.81)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -129,7 +130,7 @@ def test_rk4_derivatives_through_the_stage_loop_equal_the_formulas(default_model
     def with_m1(m1):
         return dataclasses.replace(default_model, m1=m1)
 
-    def derivatives(method):
+    def derivatives(method, zs):
         def step_z(z, model=default_model, dt=0.05):
             return method(model, z[:n], z[n:], dt)
 
@@ -145,7 +146,10 @@ def test_rk4_derivatives_through_the_stage_loop_equal_the_formulas(default_model
             ),
         )
 
-    got, expected = derivatives(rk4), derivatives(_rk4_formula)
+    # compiled as two programs (eagerly, every primitive of the four transformations is a
+    # dispatch of its own: 3x as long)
+    got = jax.jit(functools.partial(derivatives, rk4))(zs)
+    expected = jax.jit(functools.partial(derivatives, _rk4_formula))(zs)
     for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(expected), strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11)
     for z in zs:
