@@ -80,6 +80,41 @@ def test_noise_free_plant_reproduces_the_bare_discretization_exactly():
     np.testing.assert_allclose(timed.states, bare.states, rtol=1e-12, atol=1e-12)
 
 
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Damper:
+    """A controller that pushes against what it sees: u = -(y_0 + y_1)."""
+
+    def init(self, x0, key):
+        return jnp.zeros(())
+
+    def step(self, y, state):
+        info = StepInfo(jnp.nan, jnp.asarray(0), jnp.asarray(Status.CONVERGED), False, jnp.nan)
+        return -jnp.sum(y, keepdims=True), state, info
+
+
+def test_the_timed_loop_sees_and_suffers_the_disturbances_the_scan_does():
+    """``simulate_timed`` runs the plant as its own start and tick programs: the same
+    observations (measurement noise), forces (limit, force noise, impulses) and states as
+    ``simulate``'s scan, from the same keys."""
+    plant = Plant(
+        Mass(),
+        u_max=0.8,
+        measurement_noise=jnp.array([0.05, 0.2]),
+        force_noise=0.3,
+        impulse=2.0,
+        impulse_step=3,
+        impulse_period=7,
+    )
+    x0, key = jnp.array([1.0, -0.5]), jax.random.key(6)
+    scanned = jax.jit(simulate, static_argnums=3)(Damper(), plant, x0, 25, key)
+    timed = simulate_timed(Damper(), plant, x0, 25, key)
+    np.testing.assert_allclose(timed.controls, scanned.controls, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(timed.states, scanned.states, rtol=1e-12, atol=1e-12)
+    quiet = simulate(Damper(), Plant(Mass()), x0, 25, key)
+    assert not np.allclose(timed.states, quiet.states, atol=1e-3)  # the disturbances acted
+
+
 def test_measurement_noise_has_the_requested_spread_and_is_reproducible():
     sigma = jnp.array([0.01, 0.5])
     plant = Plant(Mass(), measurement_noise=sigma)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, NamedTuple
 
 import jax
@@ -120,16 +121,28 @@ def simulate_many(
     return closed._replace(compile_time=float("nan"))
 
 
-def _observe(plant, x, pstate):
-    return plant.observe(x, pstate)
+def _plant_start(plant: Plant, x: jax.Array, key: jax.Array):
+    """(the first observation, the plant's state) of an episode whose key is ``key``."""
+    pstate = plant.init(plant_key(key))
+    return plant.observe(x, pstate), pstate
 
 
-def _force(plant, u, pstate):
-    return plant.force(u, pstate)
+def _plant_tick(plant: Plant, x: jax.Array, u: jax.Array, pstate):
+    """One plant step under the command ``u``, as in ``simulate``: (next state, next plant
+    state, the controller's next observation)."""
+    x_next = plant.dynamics.step(x, plant.force(u, pstate))
+    pstate = plant.advance(pstate)
+    return x_next, pstate, plant.observe(x_next, pstate)
 
 
-def _dynamics_step(dynamics, x, u):
-    return dynamics.step(x, u)
+def _warm_plant(start, tick, plant: Plant, x: jax.Array, key: jax.Array, jitted: bool):
+    """``start(plant, x, key)``; a ``jitted`` ``tick`` is also called once on a zero
+    command (of the dynamics' ``control_dim``, if it has one), for its compile."""
+    y, pstate = start(plant, x, key)
+    m = getattr(plant.dynamics, "control_dim", None)
+    if jitted and m is not None:
+        jax.block_until_ready(tick(plant, x, np.zeros(m), pstate))
+    return y, pstate
 
 
 def is_jax_pytree(obj: Any) -> bool:
@@ -153,28 +166,36 @@ def simulate_timed(
     Same closed loop as ``simulate`` (same keys, so the same trajectory for a JAX plant).
     The plant's dynamics may be a non-JAX simulator (``step(x, u)`` on arrays, e.g. MuJoCo):
     it is then called directly instead of through ``jax.jit``.
+
+    A JAX plant runs as two compiled programs, its start (first observation, plant state)
+    and its tick (force, dynamics, disturbance state, next observation), compiled on a
+    second thread while the controller's step compiles: XLA releases the GIL while it
+    compiles, and the plant's programs (about 0.6 s for the ``default`` preset's RK4 x 10
+    plant with its noise draws) then no longer wait behind the step's compile before the
+    first tick (``swingup run``: about 0.5 s sooner, benchmarks/RESULTS.md, session 20).
     """
     plant = as_plant(plant)
     x = check_state(x0, plant.state_dim)
     steps = positive_int(steps, "steps")
-    step = compile_step(controller, x, key)
-    if is_jax_pytree(plant):
-        observe, force, advance = jax.jit(_observe), jax.jit(_force), jax.jit(_dynamics_step)
-    else:  # opaque simulator: run the (tiny) disturbance ops eagerly, the dynamics as given
-        observe, force, advance = _observe, _force, _dynamics_step
-    pstate = plant.init(plant_key(key))
+    # An opaque simulator's (tiny) disturbance ops run eagerly, its dynamics as given.
+    jitted = is_jax_pytree(plant)
+    start, tick = _plant_start, _plant_tick
+    if jitted:
+        start, tick = jax.jit(start), jax.jit(tick)
+    with ThreadPoolExecutor(max_workers=1) as pool:  # the plant compiles beside the step
+        plant_ready = pool.submit(_warm_plant, start, tick, plant, x, key, jitted)
+        step = compile_step(controller, x, key)
+        y, pstate = plant_ready.result()
     states, controls, infos, times = [np.asarray(x)], [], [], []
     for k in range(steps):
-        y = observe(plant, x, pstate)
         t0 = time.perf_counter()
         u = step(y)
         times.append(time.perf_counter() - t0)
-        info = step.info
-        x = jnp.asarray(advance(plant.dynamics, x, force(plant, u, pstate)), dtype=float)
-        pstate = plant.advance(pstate)
+        infos.append(step.info)
+        x, pstate, y = tick(plant, x, u, pstate)
+        x = jnp.asarray(x, dtype=float)
         states.append(np.asarray(x))
         controls.append(np.asarray(u))
-        infos.append(info)
         if on_step is not None:
             on_step(k)
     info = jax.tree.map(lambda *leaves: np.stack(leaves), *infos)
