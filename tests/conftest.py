@@ -21,14 +21,19 @@ assert jax.config.jax_enable_x64, "swingup must enable float64 on import"
 settings.register_profile("swingup", deadline=None, max_examples=100, derandomize=True)
 settings.load_profile("swingup")
 
-#: Workers for ``pytest -n auto`` (pytest-xdist): one per core, at most this many.  Each
-#: worker is a JAX process that compiles and keeps its own programs (up to 2.4 GB resident
-#: seen); the suite is bound by XLA's compiles, which mostly run on one core.
+#: Workers for ``pytest -n auto`` (pytest-xdist): one per core this process may use, at
+#: most this many.  Each worker is a JAX process that compiles and keeps its own programs
+#: (up to 2.4 GB resident seen); the suite is bound by XLA's compiles, which mostly run on
+#: one core.  ``PYTEST_XDIST_AUTO_NUM_WORKERS`` still overrides it.
 MAX_TEST_WORKERS = 4
 
 
-def pytest_xdist_auto_num_workers(config) -> int:
-    return max(1, min(MAX_TEST_WORKERS, os.cpu_count() or 1))
+@pytest.hookimpl(optionalhook=True)  # plain pytest, without xdist, has no such hook
+def pytest_xdist_auto_num_workers(config) -> int | None:
+    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
+        return None  # xdist's own rule reads it
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, min(MAX_TEST_WORKERS, cores or 1))
 
 
 #: The authors' parameters (PAPER.md) are the class defaults.

@@ -194,13 +194,14 @@ def test_ilqr_with_the_identified_model_swings_up_gymnasiums_double_pendulum():
     assert abs(m["final_cart_position"]) < 0.1 and m["max_abs_u"] <= 500.0
 
 
-def test_cli_run_plant_flag_records_the_engine(tmp_path):
+def test_cli_run_plant_flag_records_the_engine(tmp_path, monkeypatch):
     import json
 
     from typer.testing import CliRunner
 
     from swingup.cli import app
 
+    monkeypatch.setenv("SWINGUP_CACHE_DIR", "")  # no persistent cache for the later tests
     out = tmp_path / "run"
     args = ["run", "--preset", "paper", "--steps", "3", "--plant", "mujoco", "--out", str(out)]
     res = CliRunner().invoke(app, args)

@@ -135,14 +135,17 @@ def _plant_tick(plant: Plant, x: jax.Array, u: jax.Array, pstate):
     return x_next, pstate, plant.observe(x_next, pstate)
 
 
-def _warm_plant(start, tick, plant: Plant, x: jax.Array, key: jax.Array, jitted: bool):
-    """``start(plant, x, key)``; a ``jitted`` ``tick`` is also called once on a zero
-    command (of the dynamics' ``control_dim``, if it has one), for its compile."""
-    y, pstate = start(plant, x, key)
+def _lower_plant(start, tick, plant: Plant, x: jax.Array, key: jax.Array) -> list:
+    """The jitted ``start`` and ``tick`` lowered for an episode from ``x`` (the tick for a
+    float64 command of the dynamics' ``control_dim``, if it has one), to be compiled
+    without being run: a plant may call out to a simulator, which must not take a step
+    of its own."""
+    _, pstate = jax.eval_shape(start, plant, x, key)
+    lowered = [start.lower(plant, x, key)]
     m = getattr(plant.dynamics, "control_dim", None)
-    if jitted and m is not None:
-        jax.block_until_ready(tick(plant, x, np.zeros(m), pstate))
-    return y, pstate
+    if m is not None:
+        lowered.append(tick.lower(plant, x, jax.ShapeDtypeStruct((m,), x.dtype), pstate))
+    return lowered
 
 
 def is_jax_pytree(obj: Any) -> bool:
@@ -168,24 +171,31 @@ def simulate_timed(
     it is then called directly instead of through ``jax.jit``.
 
     A JAX plant runs as two compiled programs, its start (first observation, plant state)
-    and its tick (force, dynamics, disturbance state, next observation), compiled on a
-    second thread while the controller's step compiles: XLA releases the GIL while it
-    compiles, and the plant's programs (about 0.6 s for the ``default`` preset's RK4 x 10
-    plant with its noise draws) then no longer wait behind the step's compile before the
-    first tick (``swingup run``: about 0.5 s sooner, benchmarks/RESULTS.md, session 20).
+    and its tick (force, dynamics, disturbance state, next observation), traced first and
+    then compiled, not run, on a second thread while the controller's step compiles: XLA
+    releases the GIL while it compiles, and the plant's programs (about 0.6 s for the
+    ``default`` preset's RK4 x 10 plant with its noise draws) no longer wait behind the
+    step's compile.  On the 2-core development machine the first tick came 0.4-0.6 s
+    sooner after the step's compile; the step's compile may take longer when the other
+    core is busy (benchmarks/RESULTS.md, session 20).  A controller whose control is not a
+    float64 vector of the dynamics' ``control_dim`` has the tick compiled again at its
+    first call.
     """
     plant = as_plant(plant)
     x = check_state(x0, plant.state_dim)
     steps = positive_int(steps, "steps")
     # An opaque simulator's (tiny) disturbance ops run eagerly, its dynamics as given.
-    jitted = is_jax_pytree(plant)
     start, tick = _plant_start, _plant_tick
-    if jitted:
-        start, tick = jax.jit(start), jax.jit(tick)
-    with ThreadPoolExecutor(max_workers=1) as pool:  # the plant compiles beside the step
-        plant_ready = pool.submit(_warm_plant, start, tick, plant, x, key, jitted)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        if is_jax_pytree(plant):
+            start, tick = jax.jit(start), jax.jit(tick)
+            # traced and lowered here, compiled beside the step (not competing with its
+            # tracing for the GIL); the calls below find them compiled.  Should the
+            # compile fail, the same calls compile again here and raise what it raised.
+            for program in _lower_plant(start, tick, plant, x, key):
+                pool.submit(program.compile)
         step = compile_step(controller, x, key)
-        y, pstate = plant_ready.result()
+    y, pstate = start(plant, x, key)
     states, controls, infos, times = [np.asarray(x)], [], [], []
     for k in range(steps):
         t0 = time.perf_counter()
