@@ -99,6 +99,42 @@ def test_plant_step_works_under_jit_and_matches_the_host_step(system):
     np.testing.assert_array_equal(np.asarray(jitted), plant.step_numpy(np.asarray(x), [3.0]))
 
 
+def test_the_timed_loop_steps_the_simulator_once_per_control_step():
+    """``simulate_timed`` compiles the plant's programs ahead, beside the controller's,
+    but never runs them: MuJoCo (called back from the jitted tick) takes exactly one step
+    per control step, each under the controller's command."""
+    import dataclasses
+
+    from swingup.control.mpc import StepInfo
+    from swingup.plant import Plant
+    from swingup.sim import simulate_timed
+    from swingup.status import Status
+
+    @jax.tree_util.register_dataclass
+    @dataclasses.dataclass(frozen=True)
+    class Push:
+        def init(self, x0, key):
+            return jnp.zeros(())
+
+        def step(self, y, state):
+            done = StepInfo(jnp.nan, jnp.asarray(0), jnp.asarray(Status.CONVERGED), False, jnp.nan)
+            return jnp.full((1,), 3.0), state, done
+
+    simulator = MuJoCoPlant.gymnasium(0.05)
+    commands = []
+    host_step = simulator.step_numpy
+
+    def counted(x, u):
+        commands.append(float(np.reshape(u, -1)[0]))
+        return host_step(x, u)
+
+    object.__setattr__(simulator, "step_numpy", counted)
+    simulate_timed(
+        Push(), Plant(simulator), jnp.array([0.0, 0.1, 0.0, 0, 0, 0]), 3, jax.random.key(0)
+    )
+    assert commands == [3.0, 3.0, 3.0]
+
+
 def test_gravity_typo_and_inexact_substeps_are_refused(system):
     with pytest.raises(ConfigError, match="gravity_typo"):
         MuJoCoPlant.from_system(CartDoublePendulum(gravity_typo=True))
