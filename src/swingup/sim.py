@@ -140,10 +140,10 @@ def _lower_plant(start, tick, plant: Plant, x: jax.Array, key: jax.Array) -> lis
     float64 command of the dynamics' ``control_dim``, if it has one), to be compiled
     without being run: a plant may call out to a simulator, which must not take a step
     of its own."""
-    _, pstate = jax.eval_shape(start, plant, x, key)
     lowered = [start.lower(plant, x, key)]
     m = getattr(plant.dynamics, "control_dim", None)
     if m is not None:
+        _, pstate = lowered[0].out_info
         lowered.append(tick.lower(plant, x, jax.ShapeDtypeStruct((m,), x.dtype), pstate))
     return lowered
 
