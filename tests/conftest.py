@@ -5,6 +5,7 @@ Importing ``swingup`` enables ``jax_enable_x64``; every test runs in float64.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 
 import jax
@@ -15,6 +16,8 @@ from hypothesis import settings
 
 import swingup  # noqa: F401  (enables float64)
 from swingup import CartDoublePendulum
+from swingup.control.mpc import StepInfo
+from swingup.status import Status
 
 assert jax.config.jax_enable_x64, "swingup must enable float64 on import"
 
@@ -83,3 +86,22 @@ def random_states(rng: np.random.Generator, count: int) -> np.ndarray:
     x[:, 4] = rng.uniform(-np.pi, np.pi, count)
     x[:, 5] = rng.uniform(-8.0, 8.0, count)
     return x
+
+
+def converged_info() -> StepInfo:
+    """The step info of a toy controller that solves nothing."""
+    return StepInfo(jnp.nan, jnp.asarray(0), jnp.asarray(Status.CONVERGED), False, jnp.nan)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Recorder:
+    """A controller that applies a constant force and returns what it saw as its state."""
+
+    force: float = 0.0
+
+    def init(self, x0, key):
+        return jnp.zeros_like(x0)
+
+    def step(self, x, state):
+        return jnp.full((1,), self.force), x, converged_info()

@@ -17,7 +17,7 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from conftest import HEAVY_PARAMS, random_states  # noqa: E402
+from conftest import HEAVY_PARAMS, Recorder, random_states  # noqa: E402
 
 from swingup import CartDoublePendulum, ConfigError, Discretization  # noqa: E402
 from swingup.mujoco import (  # noqa: E402
@@ -103,22 +103,8 @@ def test_the_timed_loop_steps_the_simulator_once_per_control_step():
     """``simulate_timed`` compiles the plant's programs ahead, beside the controller's,
     but never runs them: MuJoCo (called back from the jitted tick) takes exactly one step
     per control step, each under the controller's command."""
-    import dataclasses
-
-    from swingup.control.mpc import StepInfo
     from swingup.plant import Plant
     from swingup.sim import simulate_timed
-    from swingup.status import Status
-
-    @jax.tree_util.register_dataclass
-    @dataclasses.dataclass(frozen=True)
-    class Push:
-        def init(self, x0, key):
-            return jnp.zeros(())
-
-        def step(self, y, state):
-            done = StepInfo(jnp.nan, jnp.asarray(0), jnp.asarray(Status.CONVERGED), False, jnp.nan)
-            return jnp.full((1,), 3.0), state, done
 
     simulator = MuJoCoPlant.gymnasium(0.05)
     commands = []
@@ -130,7 +116,11 @@ def test_the_timed_loop_steps_the_simulator_once_per_control_step():
 
     object.__setattr__(simulator, "step_numpy", counted)
     simulate_timed(
-        Push(), Plant(simulator), jnp.array([0.0, 0.1, 0.0, 0, 0, 0]), 3, jax.random.key(0)
+        Recorder(force=3.0),
+        Plant(simulator),
+        jnp.array([0.0, 0.1, 0.0, 0, 0, 0]),
+        3,
+        jax.random.key(0),
     )
     assert commands == [3.0, 3.0, 3.0]
 

@@ -9,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import Recorder, converged_info
 
 from swingup import CartDoublePendulum, ConfigError, Discretization
 from swingup.config import Config, apply_overrides
@@ -38,21 +39,6 @@ class Mass:
 
     def step(self, x, u):
         return A_DI @ x + B_DI @ u
-
-
-@jax.tree_util.register_dataclass
-@dataclasses.dataclass(frozen=True)
-class Recorder:
-    """A controller that applies a constant force and returns what it saw as its state."""
-
-    force: float = 0.0
-
-    def init(self, x0, key):
-        return jnp.zeros_like(x0)
-
-    def step(self, x, state):
-        info = StepInfo(jnp.nan, jnp.asarray(0), jnp.asarray(Status.CONVERGED), False, jnp.nan)
-        return jnp.full((1,), self.force), x, info
 
 
 def _seen_states(controller, plant, x0, steps, key):
@@ -89,8 +75,7 @@ class Damper:
         return jnp.zeros(())
 
     def step(self, y, state):
-        info = StepInfo(jnp.nan, jnp.asarray(0), jnp.asarray(Status.CONVERGED), False, jnp.nan)
-        return -jnp.sum(y, keepdims=True), state, info
+        return -jnp.sum(y, keepdims=True), state, converged_info()
 
 
 def test_the_timed_loop_sees_and_suffers_the_disturbances_the_scan_does():
