@@ -105,3 +105,19 @@ class Recorder:
 
     def step(self, x, state):
         return jnp.full((1,), self.force), x, converged_info()
+
+
+def assert_markdown_tables_are_rectangular(text: str) -> None:
+    """Every row of every Markdown table in ``text`` has as many cells as its header
+    (an unescaped ``|`` inside a cell, as in ``|u|``, splits the row)."""
+    import re
+
+    width = None
+    for line in text.splitlines():
+        if not line.startswith("|"):
+            width = None
+            continue
+        cells = len(re.split(r"(?<!\\)\|", line.strip())) - 2
+        if width is None:
+            width = cells
+        assert cells == width, f"{cells} cells, header has {width}: {line}"

@@ -165,7 +165,7 @@ CASES = [
     ),
     ("seed", "cli", ["run", "--seed", "99999999999999999999"], "seed must fit in 64 bits"),
     ("value type", "toml", "bool for number", "steps must be an integer"),
-    ("animation", "cli", ["run", "--animate", "{tmp}/a-file/run.gif"], "cannot write to output"),
+    ("animation", "cli", ["run", "--animate", "{tmp}/a-file/run.gif"], "a-file' is not a folder"),
     ("animation", "cli", ["run", "--animate", "{tmp}/folder.gif"], "is a directory"),
     # sweep sizes
     ("episodes", "cli", ["sweep", "--episodes", "0"], "--episodes must be a positive"),
@@ -199,12 +199,12 @@ CASES = [
     ("toml", "api", lambda: load_toml("/"), "cannot read config file"),
     ("toml", "api", lambda: load_toml(_written("steps = 5\n".encode("utf-16"))), "not UTF-8"),
     ("shape", "api", lambda: _api_simulate_many(2, 3), "x0s of shape (N, n) and N keys"),
-    ("out dir", "cli", ["sweep", "--out", "{tmp}/a-file/sweep"], "cannot write to output"),
+    ("out dir", "cli", ["sweep", "--out", "{tmp}/a-file/sweep"], "a-file' is not a folder"),
     (
         "out dir",
         "api",
         lambda: run_sweep(SweepSpec(_default().to_dict()), "/proc/version/x"),
-        "cannot write to output",
+        "'/proc/version' is not a folder",
     ),
 ]
 
@@ -297,7 +297,7 @@ def test_a_toml_file_with_a_byte_order_mark_loads():
 def test_bench_checks_its_json_path_before_benchmarking(tmp_path):
     (tmp_path / "a-file").write_text("a regular file")
     res = CliRunner().invoke(app, ["bench", "--quick", "--json", str(tmp_path / "a-file/b.json")])
-    assert res.exit_code == 2 and "cannot write to output directory" in res.stderr, res.output
+    assert res.exit_code == 2 and "is not a folder" in res.stderr, res.output
     assert "warm MPC step" not in res.stdout  # nothing was benchmarked
 
 

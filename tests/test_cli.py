@@ -95,8 +95,32 @@ def test_precedence_preset_toml_set_flags(cli, tmp_path):
     assert (config["steps"], config["ddp"]["max_iterations"], config["horizon"]) == (21, 8, 12)
     config = _show(cli, "--config", toml, "--set", "steps=21", "--steps", "31")
     assert config["steps"] == 31 and config["cost"]["R"] == 0.5
-    config = _show(cli, "--preset", "paper", "--config", toml)
-    assert config["preset"] == "paper" and config["model"]["m2"] == 0.1  # --preset wins
+    config = _show(cli, "--preset", "bogdanov", "--config", toml)
+    assert config["preset"] == "bogdanov" and config["horizon"] == 12
+    # another --preset than the file's: its values would pass under the wrong name
+    res = cli("show-config", "--preset", "paper", "--config", toml)
+    assert res.exit_code == 2 and "conflicts with preset = 'bogdanov'" in res.stderr
+    toml.write_text('preset = "nope"\n')
+    res = cli("show-config", "--config", toml)
+    assert res.exit_code == 2 and f"config file {str(toml)!r}: unknown preset 'nope'" in res.stderr
+
+
+def test_reproduce_puts_a_partial_config_file_on_the_paper_preset(cli, tmp_path, monkeypatch):
+    from swingup import reproduce as rep
+
+    seen = {}
+
+    def fake_reproduce(cfg, **kwargs):
+        seen["cfg"] = cfg
+        raise KeyboardInterrupt  # stop before anything runs
+
+    monkeypatch.setattr(rep, "reproduce", fake_reproduce)
+    toml = tmp_path / "h15.toml"
+    toml.write_text("horizon = 15\n")
+    res = cli("reproduce", "--config", toml, "--out", tmp_path / "r")
+    assert res.exit_code == 130, res.output
+    assert seen["cfg"].preset == "paper" and seen["cfg"].horizon == 15
+    assert seen["cfg"].model == get_preset("paper").model
 
 
 def test_toml_override_reaches_the_run(cli, tmp_path):
@@ -162,12 +186,14 @@ BAD_INPUTS = {
     "u_max -1": (["--u-max", "-1"], "u_max"),
     "mppi.samples 0": (["--set", "mppi.samples=0"], "mppi.samples"),
     "negative mass": (["--set", "model.m1=-0.1"], "model.m1"),
+    "solver setting": (["--set", "ddp.tolerance=-1"], "DDP tolerance"),
+    "ddp.init_scale NaN": (["--set", "ddp.init_scale=nan"], "DDP init_scale"),
     "steps not an int": (["--steps", "abc"], "--steps"),
     "unknown option": (["--bogus"], "--bogus"),
     "missing TOML": (["--config", "{tmp}/missing.toml"], "does not exist"),
     "malformed TOML": (["--config", "{tmp}/bad.toml"], "not valid TOML"),
     "unknown TOML key": (["--config", "{tmp}/unknown.toml"], "nonsense"),
-    "unwritable out dir": (["--out", "{tmp}/a-file/run"], "cannot write to output directory"),
+    "out dir under a file": (["--out", "{tmp}/a-file/run"], "a-file' is not a folder"),
 }
 
 
@@ -191,6 +217,20 @@ def test_bad_input_is_one_line_and_exit_2(cli, tmp_path, case):
     assert not out.exists()
 
 
+def test_a_failed_run_leaves_no_folders_behind(cli, tmp_path, monkeypatch):
+    import swingup.runner
+
+    def fail(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(swingup.runner, "run", fail)
+    res = cli("run", *TINY, "--out", tmp_path / "new" / "deeper" / "run")
+    assert res.exit_code == 130, res.output
+    assert list(tmp_path.iterdir()) == []
+    res = cli("run", *TINY, "--steps", "0", "--animate", tmp_path / "movies" / "a.gif")
+    assert res.exit_code == 2 and list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize(
     "args, needle",
     [
@@ -202,6 +242,8 @@ def test_bad_input_is_one_line_and_exit_2(cli, tmp_path, case):
         (["presets", "nope"], "unknown preset"),
         (["presets", "paper", "--format", "yaml"], "format"),
         (["show-config", "--set", "nope=1"], "nope"),
+        (["show-config", "--set", "ddp.tolerance=-1"], "DDP tolerance"),
+        (["show-config", "--plant", "bullet"], "plant.engine"),
     ],
 )
 def test_other_commands_report_bad_input_in_one_line(cli, tmp_path, args, needle):

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import assert_markdown_tables_are_rectangular
 from typer.testing import CliRunner
 
 from swingup import reproduce as rep
@@ -66,6 +67,7 @@ def test_writes_every_file(folder):
     report = (folder / "report.md").read_text()
     for name in expected - {"report.md"}:
         assert f"({name})" in report, name
+    assert_markdown_tables_are_rectangular(report)
     assert json.loads((folder / "config.json").read_text())["preset"] == "paper"
 
 
@@ -159,16 +161,16 @@ def test_plot_of_a_folder_without_raw_data_fails_cleanly(tmp_path):
     assert result.exit_code == 2 and "raw.npz is missing" in result.output
 
 
-@pytest.mark.parametrize("damage", ["not an archive", "an array missing"])
+@pytest.mark.parametrize("damage", ["not an archive", "controls", "timed_solve_time"])
 def test_plot_of_a_damaged_folder_says_so_in_one_line(damage, folder, tmp_path):
     shutil.copy(folder / "config.json", tmp_path / "config.json")
     if damage == "not an archive":
         (tmp_path / "raw.npz").write_text("not an npz")
         needle = "is not a NumPy .npz archive"
-    else:
+    else:  # an array missing
         raw, _ = rep.load(folder)
-        np.savez(tmp_path / "raw.npz", **{k: v for k, v in raw.items() if k != "controls"})
-        needle = "lacks controls"
+        np.savez(tmp_path / "raw.npz", **{k: v for k, v in raw.items() if k != damage})
+        needle = f"lacks {damage}"
     result = _invoke("plot", tmp_path)
     (line,) = [x for x in result.output.splitlines() if x.strip()]
     assert result.exit_code == 2 and line.startswith("error: ") and needle in line, line

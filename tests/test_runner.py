@@ -130,7 +130,7 @@ def test_run_validates_the_config():
 def test_save_into_unwritable_place_is_a_config_error(result, tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
-    with pytest.raises(ConfigError, match="cannot write to output directory"):
+    with pytest.raises(ConfigError, match="a-file' is not a folder"):
         result.save(blocker / "run")
 
 

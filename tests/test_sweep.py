@@ -8,6 +8,7 @@ import os
 
 import numpy as np
 import pytest
+from conftest import assert_markdown_tables_are_rectangular
 from typer.testing import CliRunner
 
 from swingup.cli import app
@@ -93,6 +94,7 @@ def test_sweep_writes_rows_summary_plots_and_resumes(tmp_path):
     assert len(rows) == 6 and {r["cause"] for r in rows} <= {"success", "never_reached"}
     for name in ("summary.md", "success_map.png", "success_vs_mismatch.png"):
         assert (out / name).stat().st_size > 0
+    assert_markdown_tables_are_rectangular((out / "summary.md").read_text())
     saved = json.loads((out / "summary.json").read_text())
     assert [c["successes"] for c in saved["cells"]] == [c["successes"] for c in summary["cells"]]
     assert summary["total_nan_controls"] == 0

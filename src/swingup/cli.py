@@ -100,6 +100,7 @@ app = typer.Typer(
     cls=_OneLineErrors,
     help="Swing up a double pendulum on a cart with DDP, iLQR or MPPI (JAX).",
     add_completion=False,
+    rich_markup_mode="markdown",
     pretty_exceptions_show_locals=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
@@ -184,11 +185,13 @@ def resolve_config(
     config_file: Path | None = None,
     sets: list[str] | None = None,
     flags: dict[str, Any] | None = None,
+    default_preset: str = "default",
 ) -> Config:
     """preset < TOML file < ``--set`` < dedicated flags; validated.
 
-    Without ``--preset`` a TOML file's top-level ``preset = "NAME"`` picks the base preset
-    (else ``default``); an explicit ``--preset`` wins over it.
+    The base preset is ``--preset``, else the TOML file's top-level ``preset = "NAME"``,
+    else ``default_preset``.  A file that names another preset than ``--preset`` is an
+    error: its values would silently replace the preset's under the preset's name.
     """
     data: dict[str, Any] = {}
     if config_file is not None:
@@ -196,7 +199,17 @@ def resolve_config(
     file_preset = data.pop("preset", None)
     if file_preset is not None and not isinstance(file_preset, str):
         raise ConfigError(f"config file {str(config_file)!r}: preset must be a string")
-    config = get_preset(preset or file_preset or "default")
+    if preset is not None and file_preset is not None and preset != file_preset:
+        raise ConfigError(
+            f"--preset {preset} conflicts with preset = {file_preset!r} in config file "
+            f"{str(config_file)!r}: drop --preset, or change or remove the file's preset line"
+        )
+    try:
+        config = get_preset(preset or file_preset or default_preset)
+    except ConfigError as err:
+        if preset is None and file_preset is not None:
+            raise ConfigError(f"config file {str(config_file)!r}: {err}") from None
+        raise
     if data:
         try:
             config = apply_overrides(config, data)
@@ -214,7 +227,7 @@ def resolve_config(
     return validate_config(config)
 
 
-X0_LABELS = "p,p_dot,th1,th1_dot,th2,th2_dot in m, m/s, rad, rad/s"
+X0_LABELS = "p, p_dot, th1, th1_dot, th2, th2_dot in m, m/s, rad, rad/s"
 
 PresetOpt = Annotated[
     str | None,
@@ -256,8 +269,34 @@ SetOpt = Annotated[
 OutOpt = Annotated[Path | None, typer.Option("--out", "-o", help="Output folder.")]
 
 
+PlantOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--plant",
+        help="Who simulates the plant: swingup, mujoco or mujoco-gym (plant.engine).",
+        show_default="swingup",
+    ),
+]
+
+
 def _x0(text: str | None) -> list[float] | None:
     return None if text is None else parse_numbers(text, "--x0", 6, X0_LABELS)
+
+
+def _run_flags(controller, x0, steps, seed, horizon, u_max, plant) -> dict[str, Any]:
+    """The config keys of `run`'s dedicated flags (None where a flag is not given)."""
+    return {
+        "controller": controller, "x0": _x0(x0), "steps": steps, "seed": seed,
+        "horizon": horizon, "u_max": u_max, "plant.engine": plant,
+    }  # fmt: skip
+
+
+def _checked(config: Config) -> Config:
+    """``config`` once its controller and plant could be built (the solvers' own checks
+    run), before any output is written."""
+    from swingup.experiments.build import check
+
+    return check(config)
 
 
 def _timestamp() -> str:
@@ -275,21 +314,21 @@ def _fresh_dir(base: Path) -> Path:
 @contextmanager
 def _output_dir(out: Path | None, default: Path) -> Iterator[Path]:
     """Create the output folder up front (fail fast) and yield it; if the body fails or is
-    interrupted, remove the folder again when it was created here and is still empty."""
+    interrupted, remove the folders created here (it and its new parents) while empty."""
     from swingup.runner import prepare_output_dir
 
     path = out if out is not None else _fresh_dir(default)
-    existed = path.exists()
+    created = [p for p in (path, *path.parents) if not p.exists()]  # deepest first
     path = prepare_output_dir(path)
 
     try:
         yield path
     except BaseException:
-        if not existed:
+        for folder in created:
             try:
-                path.rmdir()  # only succeeds if still empty
+                folder.rmdir()  # only succeeds if still empty
             except OSError:
-                pass
+                break
         raise
 
 
@@ -516,20 +555,13 @@ def run(
     seed: SeedOpt = None,
     horizon: HorizonOpt = None,
     u_max: UMaxOpt = None,
-    plant: Annotated[
-        str | None,
-        typer.Option(
-            "--plant",
-            help="Who simulates the plant: swingup, mujoco or mujoco-gym (plant.engine).",
-            show_default="swingup",
-        ),
-    ] = None,
+    plant: PlantOpt = None,
     config: ConfigOpt = None,
     set_: SetOpt = None,
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", "-o", help="Output folder.", show_default="runs/<preset>-<controller>-<time>"
+            "--out", "-o", help="Output folder.", show_default="runs/PRESET-CONTROLLER-TIME"
         ),
     ] = None,
     animate: Annotated[
@@ -543,25 +575,13 @@ def run(
     and prints a summary.  Config precedence: preset < --config < --set < flags.
     """
     with _user_errors():
+        flags = _run_flags(controller, x0, steps, seed, horizon, u_max, plant)
+        cfg = _checked(resolve_config(preset, config, set_, flags))
         if animate is not None:
             from swingup.animation import check_animation_path
             from swingup.runner import check_output_file
 
             check_output_file(check_animation_path(animate), "animation file")
-        cfg = resolve_config(
-            preset,
-            config,
-            set_,
-            dict(
-                controller=controller,
-                x0=_x0(x0),
-                steps=steps,
-                seed=seed,
-                horizon=horizon,
-                u_max=u_max,
-                **{"plant.engine": plant},
-            ),
-        )
         default = Path("runs") / f"{cfg.preset}-{cfg.controller}-{_timestamp()}"
         with _output_dir(out, default) as out_dir:
             _enable_compilation_cache()
@@ -652,7 +672,7 @@ def reproduce(
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", "-o", help="Output folder.", show_default="runs/reproduce-<preset>-<time>"
+            "--out", "-o", help="Output folder.", show_default="runs/reproduce-PRESET-TIME"
         ),
     ] = None,
 ) -> None:
@@ -662,12 +682,10 @@ def reproduce(
     Writes raw.npz and config.json too; `swingup plot DIR` rebuilds the rest from them.
     """
     with _user_errors():
-        if preset is None and config is None:
-            preset = "paper"
         flags = dict(seed=seed, steps=steps)
         if typo:
             flags["model.gravity_typo"] = True
-        cfg = resolve_config(preset, config, set_, flags)
+        cfg = resolve_config(preset, config, set_, flags, default_preset="paper")
         names = tuple(c.strip() for c in controllers.split(",") if c.strip())
         study = None if horizons is None else _int_list(horizons, "--horizons")
         default = Path("runs") / f"reproduce-{cfg.preset}{'-typo' if typo else ''}-{_timestamp()}"
@@ -711,8 +729,9 @@ def plot(
         bool, typer.Option("--animations/--no-animations", help="Write the GIFs.")
     ] = True,
 ) -> None:
-    """Rebuild the tables, figures, GIFs and report.md of a reproduce folder from its
-    raw.npz and config.json, without rerunning anything."""
+    """Rebuild a reproduce folder's tables, figures, GIFs and report.md.
+
+    From its raw.npz and config.json alone, without rerunning anything."""
     with _user_errors():
         from swingup import reproduce as rep
 
@@ -807,14 +826,14 @@ def sweep(
             "--out",
             "-o",
             help="Output folder; an interrupted sweep resumes when rerun with the same one.",
-            show_default="runs/sweep-<preset>-<time>",
+            show_default="runs/sweep-PRESET-TIME",
         ),
     ] = None,
 ) -> None:
     """Run many closed-loop episodes over random initial states and a grid of factors.
 
     Writes episodes.csv (one row per episode), summary.json/summary.md (success rates with
-    95 % intervals, failures by cause), success_vs_<factor>.png and success_map.png.
+    95 % intervals, failures by cause), success_vs_FACTOR.png and success_map.png.
     """
     with _user_errors():
         flags = dict(steps=steps, seed=seed)
@@ -920,7 +939,7 @@ def plan(
     out: Annotated[
         Path | None,
         typer.Option(
-            "--out", "-o", help="Output folder.", show_default="runs/plan-<preset>-<time>"
+            "--out", "-o", help="Output folder.", show_default="runs/plan-PRESET-TIME"
         ),
     ] = None,
 ) -> None:
@@ -1015,16 +1034,15 @@ def show_config(
     seed: SeedOpt = None,
     horizon: HorizonOpt = None,
     u_max: UMaxOpt = None,
+    plant: PlantOpt = None,
     config: ConfigOpt = None,
     set_: SetOpt = None,
     fmt: FormatOpt = "toml",
 ) -> None:
-    """Print the resolved config (same options as `run`) as TOML or JSON."""
+    """Print the resolved and checked config (the options of `run`) as TOML or JSON."""
     with _user_errors():
-        flags = dict(
-            controller=controller, x0=_x0(x0), steps=steps, seed=seed, horizon=horizon, u_max=u_max
-        )
-        typer.echo(_dump(resolve_config(preset, config, set_, flags), fmt))
+        flags = _run_flags(controller, x0, steps, seed, horizon, u_max, plant)
+        typer.echo(_dump(_checked(resolve_config(preset, config, set_, flags)), fmt))
 
 
 # --- TOML output ---------------------------------------------------------------------------

@@ -548,7 +548,12 @@ def verdicts(raw: Mapping[str, np.ndarray], m: Mapping[str, np.ndarray] | None =
 
 RAW_FILE = "raw.npz"
 #: Arrays every reproduce folder's ``RAW_FILE`` holds (``run_batch``, ``run_timed``).
-RAW_REQUIRED = ("controllers", "states", "controls", "dt", "threshold")
+#: What ``write_outputs`` reads from raw.npz (``timed_states`` only with ``batched``).
+RAW_REQUIRED = (
+    "controllers", "states", "controls", "dt", "threshold", "seeds", "horizons",
+    "timed_solve_time", "timed_compile_time", "timed_iterations", "simulation_time",
+    "wall_time_s", *HORIZON_FIELDS,
+)  # fmt: skip
 TABLE1_COLUMNS = (
     ("controller", "controller", "{}"),
     ("timed_episodes", "timed runs", "{}"),
@@ -563,6 +568,11 @@ TABLE1_COLUMNS = (
     ("speedup_first5", "paper / ours, first 5", "{:.0f}×"),
     ("speedup_all", "paper / ours, all", "{:.0f}×"),
 )
+
+
+def _md(text: str) -> str:
+    """``text`` as a Markdown table cell: its pipes escaped (``|u|`` would split the row)."""
+    return str(text).replace("|", "\\|")
 
 
 def _cell(value, spec: str) -> str:
@@ -859,7 +869,10 @@ def report_markdown(raw, config: Config, t1, conv, claims, figures, gifs) -> str
         "",
         "| claim | verdict | numbers |",
         "|---|---|---|",
-        *[f"| {c['claim']} | **{c['verdict']}** | {c['evidence']} |" for c in claims],
+        *[
+            f"| {_md(c['claim'])} | **{_md(c['verdict'])}** | {_md(c['evidence'])} |"
+            for c in claims
+        ],
         "",
         "## Where this setup differs from the paper",
         "",

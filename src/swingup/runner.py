@@ -192,17 +192,19 @@ def _title(config: Config, metrics: dict[str, Any]) -> str:
 # --- output folder and atomic writes ------------------------------------------------------
 
 
-def prepare_output_dir(out_dir: str | os.PathLike) -> Path:
-    """Create ``out_dir`` (and parents) and check that it is writable."""
+def prepare_output_dir(out_dir: str | os.PathLike, what: str = "output directory") -> Path:
+    """Create ``out_dir`` (and parents) and check that it is writable; ``what`` names it
+    in the error."""
     out = Path(out_dir)
+    blocking = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
+    if blocking is not None:
+        raise ConfigError(f"cannot use {what} {str(out)!r}: {str(blocking)!r} is not a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-", delete=True)
         probe.close()
     except OSError as err:
-        raise ConfigError(
-            f"cannot write to output directory {str(out)!r}: {err.strerror or err}"
-        ) from None
+        raise ConfigError(f"cannot write to {what} {str(out)!r}: {err.strerror or err}") from None
     return out
 
 
@@ -212,7 +214,7 @@ def check_output_file(path: str | os.PathLike, what: str) -> Path:
     path = Path(path)
     if path.is_dir():
         raise ConfigError(f"{what} {str(path)!r} is a directory: give a file name")
-    prepare_output_dir(path.parent)
+    prepare_output_dir(path.parent, f"the {what}'s folder")
     return path
 
 

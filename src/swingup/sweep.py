@@ -533,7 +533,7 @@ def summary_markdown(summary: dict[str, Any]) -> str:
     factors = list(summary["factors"])
     head = [*factors, "n", "success", "95% CI", "held from 1st entry", "steps to goal (median)"]
     head += ["failures by cause"]
-    head += ["solver failures (LS/BP/diverged steps)", "NaN u", "max |u|"]
+    head += ["solver failures (LS/BP/diverged steps)", "NaN u", "max \\|u\\|"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for e in summary["cells"]:
         causes = ", ".join(f"{k} {v}" for k, v in e["causes"].items() if v and k != "success")

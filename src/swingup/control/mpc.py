@@ -30,9 +30,11 @@ from typing import ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from swingup.errors import ConfigError
 from swingup.problem import Problem
+from swingup.pytree import concrete
 from swingup.solvers import ddp, mppi
 from swingup.status import Status
 
@@ -117,6 +119,12 @@ class DDPController:
         if self.warm_start not in WARM_STARTS:
             raise ConfigError(
                 f"unknown DDP warm start {self.warm_start!r}; choose one of {WARM_STARTS}"
+            )
+        scale = concrete(self.init_scale)
+        if scale is not None and not np.all(np.isfinite(scale) & (scale >= 0)):
+            raise ConfigError(
+                f"DDP init_scale (the random initial plan's force, N) must be finite and "
+                f">= 0, got {scale.tolist()}"
             )
 
     def init(self, x0: jax.Array, key: jax.Array) -> PlanState:

@@ -167,6 +167,15 @@ def build_controller(config: Config) -> DDPController | MPPIController:
     )
 
 
+def check(config: Config) -> Config:
+    """``config`` if a run can be built from it: ``validate``, then the controller and the
+    plant built once, so that the checks of the solvers' own settings (``DDPSettings``,
+    ``MPPISettings``, ...) run too.  Raises ConfigError naming the bad setting."""
+    build_controller(config)
+    build_plant(config)
+    return config
+
+
 def _has_observer(config: Config) -> bool:
     """Whether the controller sees the plant through a state observer (``_observed``)."""
     return any(v > 0 for v in config.observer_noise) or config.observer_gain != 1.0
