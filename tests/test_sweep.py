@@ -171,7 +171,18 @@ def test_cli_vary_takes_one_list_value_or_several_separated_by_semicolons(tmp_pa
         res = CliRunner().invoke(app, [*args, "--vary", f"cost.Q={values}", "--out", str(out)])
         assert res.exit_code == 0, res.output
         summary = json.loads((out / "summary.json").read_text())
-        assert [c["cost.Q"] for c in summary["cells"]] == values.split(";")
+        lists = [[float(q) for q in v.split(",")] for v in values.split(";")]
+        assert [c["cost.Q"] for c in summary["cells"]] == lists  # numbers, as the key takes
+    # a numeric key's values are numbers: its plot is drawn
+    out = tmp_path / "R"
+    res = CliRunner().invoke(app, [*args, "--vary", "cost.R=0.1,0.3", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert json.loads((out / "summary.json").read_text())["factors"]["cost.R"] == [0.1, 0.3]
+    assert (out / "success_vs_cost.R.png").stat().st_size > 0
+    for vary, needle in (("cost.R=0.1,0.1", "lists 0.1 more than once"), ("cost.R=x", "cost.R")):
+        res = CliRunner().invoke(app, [*args, "--vary", vary, "--out", str(tmp_path / "bad")])
+        assert res.exit_code == 2 and needle in res.stderr, res.output
+    assert not (tmp_path / "bad").exists()
 
 
 @pytest.mark.slow
@@ -207,3 +218,17 @@ def test_success_plot_groups_by_list_valued_factors(tmp_path):
     summary = {"factors": {"noise": [0.0, 0.01], "cost.Q": [[1.0, 2.0], [3.0, 4.0]]}}
     paths = plot_success_vs_factors({**summary, "cells": cells}, tmp_path)
     assert [p.name for p in paths] == ["success_vs_noise.png"]
+
+
+def test_an_unbounded_force_limit_survives_the_spec_file():
+    """u_max = inf is a factor value like any other: spec.json keeps it ("inf", not null),
+    so a resumed sweep matches its folder, and its cells run without a limit."""
+    from swingup.sweep import _without_speed_settings, cell_config
+
+    spec = _spec(factors={"u_max": [float("inf"), 30.0]})
+    saved = json.loads(json.dumps(spec.to_dict()))
+    assert saved["factors"]["u_max"] == ["inf", 30.0]
+    again = SweepSpec(**saved)
+    limits = [cell_config(again, cell).u_max for cell in again.cells()]
+    assert limits == [float("inf"), 30.0]
+    assert _without_speed_settings(saved) == _without_speed_settings(spec.to_dict())

@@ -155,8 +155,11 @@ def _user_errors() -> Iterator[None]:
 # --- config resolution ---------------------------------------------------------------------
 
 
-def parse_numbers(text: str, name: str, count: int, labels: str = "") -> list[float]:
-    """``"a,b,c"`` -> floats, exactly ``count`` finite ones, else ConfigError."""
+def parse_numbers(
+    text: str, name: str, count: int, labels: str = "", allow_inf: bool = False
+) -> list[float]:
+    """``"a,b,c"`` -> floats, exactly ``count`` finite ones (``allow_inf``: or +inf), else
+    ConfigError."""
     items = [s.strip() for s in text.split(",")]
     hint = f" ({labels})" if labels else ""
     try:
@@ -169,8 +172,9 @@ def parse_numbers(text: str, name: str, count: int, labels: str = "") -> list[fl
         raise ConfigError(
             f"{name} expects {count} comma-separated numbers{hint}, got {len(values)}: {text!r}"
         )
-    if not all(math.isfinite(v) for v in values):
-        raise ConfigError(f"{name} values must be finite numbers, got {text!r}")
+    if not all(math.isfinite(v) or (allow_inf and v == math.inf) for v in values):
+        kind = "finite numbers or inf" if allow_inf else "finite numbers"
+        raise ConfigError(f"{name} values must be {kind}, got {text!r}")
     return values
 
 
@@ -742,10 +746,16 @@ def plot(
         typer.echo(f"report: {folder / 'report.md'}")
 
 
-def _number_list(text: str | None, name: str) -> list[float] | None:
+def _number_list(text: str | None, name: str, allow_inf: bool = False) -> list[float] | None:
     if text is None:
         return None
-    return parse_numbers(text, name, len(text.split(",")))
+    return parse_numbers(text, name, len(text.split(",")), allow_inf=allow_inf)
+
+
+def _typed_values(config: Config, key: str, values: list[str]) -> list[Any]:
+    """``values`` of ``--vary KEY=...`` as the config key's type (numbers, not strings, for
+    a numeric key); a value the key cannot take is a ConfigError naming it."""
+    return [_dotted(apply_overrides(config, {key: v}).to_dict(), key) for v in values]
 
 
 def _dotted(tree: dict, key: str):
@@ -855,20 +865,21 @@ def sweep(
             "force_noise": force_noise,
         }
         for name, text in numbers.items():
-            values = _number_list(text, "--" + name.replace("_", "-"))
+            values = _number_list(text, "--" + name.replace("_", "-"), name == "u_max")
             if values is not None:
                 factors[name] = values
         base = cfg.to_dict()
         for item in vary or []:
-            key, value = parse_assignment(item)
+            key, value = parse_assignment(item, "--vary")
             if key == "preset":
                 raise ConfigError(PRESET_IS_NOT_A_SETTING)
             if key in numbers:  # a named factor, as its own flag would give it
-                factors[key] = _number_list(value, f"--vary {key}")
+                factors[key] = _number_list(value, f"--vary {key}", key == "u_max")
                 continue
             list_valued = isinstance(_dotted(base, key), list)
             separator = ";" if list_valued or ";" in value else ","  # ';' between list values
-            factors[key] = [v.strip() for v in value.split(separator) if v.strip()]
+            items = [v.strip() for v in value.split(separator) if v.strip()]
+            factors[key] = _typed_values(cfg, key, items)
         spec = SweepSpec(
             base=base,
             factors=factors,
@@ -938,9 +949,7 @@ def plan(
     set_: SetOpt = None,
     out: Annotated[
         Path | None,
-        typer.Option(
-            "--out", "-o", help="Output folder.", show_default="runs/plan-PRESET-TIME"
-        ),
+        typer.Option("--out", "-o", help="Output folder.", show_default="runs/plan-PRESET-TIME"),
     ] = None,
 ) -> None:
     """Optimise an open-loop swing-up plan (multi-start iLQR).

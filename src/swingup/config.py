@@ -179,14 +179,16 @@ class Config:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (inf written as the string "inf")."""
-        return _jsonable(dataclasses.asdict(self))
+        return jsonable(dataclasses.asdict(self))
 
 
-def _jsonable(value):
+def jsonable(value):
+    """``value`` with every infinite float written as "inf" or "-inf" (which ``_coerce``
+    reads back), so that JSON keeps an unbounded limit."""
     if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
+        return {k: jsonable(v) for k, v in value.items()}
     if isinstance(value, list):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, float) and math.isinf(value):
         return "inf" if value > 0 else "-inf"
     return value
@@ -258,11 +260,11 @@ def apply_overrides(config: Config, overrides: dict[str, Any], prefix: str = "")
     return config
 
 
-def parse_assignment(text: str) -> tuple[str, str]:
-    """Split a ``key=value`` command-line assignment."""
+def parse_assignment(text: str, option: str = "--set") -> tuple[str, str]:
+    """Split a ``key=value`` command-line assignment (an error names ``option``)."""
     key, sep, value = text.partition("=")
     if not sep or not key:
-        raise ConfigError(f"--set expects KEY=VALUE (e.g. ddp.max_iterations=20), got {text!r}")
+        raise ConfigError(f"{option} expects KEY=VALUE (e.g. ddp.max_iterations=20), got {text!r}")
     return key.strip(), value.strip()
 
 

@@ -54,7 +54,7 @@ from typing import Any
 
 import numpy as np
 
-from swingup.config import Config, apply_overrides, validate
+from swingup.config import Config, apply_overrides, jsonable, validate
 from swingup.errors import ConfigError
 from swingup.metrics import GOAL_THRESHOLD
 from swingup.status import Status
@@ -97,7 +97,7 @@ class SweepSpec:
         return [dict(zip(names, combo, strict=True)) for combo in combos]
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        return jsonable(dataclasses.asdict(self))  # an infinite u_max stays "inf"
 
 
 @dataclass(frozen=True)
@@ -336,6 +336,9 @@ def check_spec(spec: SweepSpec) -> SweepSpec:
     for name, values in spec.factors.items():
         if not values:
             raise ConfigError(f"factor {name!r} has no values")
+        repeated = [v for i, v in enumerate(values) if v in values[:i]]
+        if repeated:
+            raise ConfigError(f"factor {name!r} lists {repeated[0]!r} more than once")
     for delta in spec.factors.get("mismatch", []):
         if not (isinstance(delta, int | float) and 0 <= delta < 1):
             raise ConfigError(f"mismatch must be a fraction in [0, 1), got {delta!r}")
@@ -472,7 +475,7 @@ def summarize(spec: SweepSpec, rows: list[dict[str, str]]) -> dict[str, Any]:
         strict = sum(_truthy(r["held_from_first_entry"]) for r in mine)
         entry = {
             "cell": c,
-            **cell,
+            **jsonable(cell),
             "n": n,
             "successes": wins,
             "success_rate": wins / n if n else None,
@@ -507,7 +510,7 @@ def summarize(spec: SweepSpec, rows: list[dict[str, str]]) -> dict[str, Any]:
         cells.append(entry)
     return {
         "episodes_per_cell": spec.episodes,
-        "factors": spec.factors,
+        "factors": jsonable(spec.factors),
         "cells": cells,
         "total_episodes": len(rows),
         "total_nan_controls": sum(e["nan_controls"] for e in cells),
@@ -575,8 +578,9 @@ def plot_success_vs_factors(summary: dict[str, Any], out: Path) -> list[Path]:
     paths = []
     factors = summary["factors"]
     for name, values in factors.items():
-        if len(values) < 2 or not all(isinstance(v, int | float) for v in values):
-            continue
+        numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+        if len(values) < 2 or not numeric or not all(math.isfinite(v) for v in values):
+            continue  # no axis for names, lists or an unbounded limit
         others = [f for f in factors if f != name]
         groups: dict[tuple, list[dict]] = {}
         for e in summary["cells"]:
