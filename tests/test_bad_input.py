@@ -45,6 +45,7 @@ TOML_TEXT = {
     "observer gain": "observer_gain = 0.0\n",
     "nan angle_cos": "[cost]\nangle_cos = [nan, 0.0]\n",
     "bool for number": "steps = true\n",
+    "number for bool": "[model]\ngravity_typo = 5\n",
     "kalman noise": "observer_noise = [0.01, 0.01, 0.0, 0.01, 0.01, 0.01]\n",
 }
 
@@ -165,6 +166,12 @@ CASES = [
     ),
     ("seed", "cli", ["run", "--seed", "99999999999999999999"], "seed must fit in 64 bits"),
     ("value type", "toml", "bool for number", "steps must be an integer"),
+    ("value type", "toml", "number for bool", "model.gravity_typo must be a bool, got 5"),
+    ("controller", "cli", ["reproduce", "--controllers", "ilqr,ilqr"], "'ilqr' is listed more"),
+    ("controller", "cli", ["reproduce", "--controllers", ""], "no controllers given"),
+    ("guess", "cli", ["plan", "--guesses", ""], "--guesses: no initial guess"),
+    ("cost", "cli", ["run", "--set", "cost.R=-1"], "cost.R must be finite and >= 0, got -1.0"),
+    ("vary", "cli", ["sweep", "--vary", "cost.R=0.1,0.1"], "lists 0.1 more than once"),
     ("animation", "cli", ["run", "--animate", "{tmp}/a-file/run.gif"], "a-file' is not a folder"),
     ("animation", "cli", ["run", "--animate", "{tmp}/folder.gif"], "is a directory"),
     # sweep sizes
@@ -311,3 +318,16 @@ def test_a_run_that_diverged_or_fell_back_says_so():
     first, second = run_warnings(bad)
     assert "not finite from step 14" in first
     assert "80 of 100 steps fell back" in second and "DIVERGED 80" in second
+
+
+def test_a_run_that_ran_away_to_huge_finite_states_says_so():
+    from swingup.cli import run_warnings, summary_rows
+
+    metrics = {"steps": 10, "fallback_steps": 0, "first_nonfinite_state_step": None,
+               "max_abs_state": 1.5e39, "final_cart_position": -1.5e39}  # fmt: skip
+    (warning,) = run_warnings(metrics)
+    assert "reached 1.5e+39" in warning and "ran away" in warning
+    assert run_warnings({**metrics, "max_abs_state": 12.0}) == []
+    row = dict(summary_rows(metrics))["final cart position"]
+    assert row == "-1.5e+39 m"  # not 40 digits
+    assert dict(summary_rows({"final_cart_position": 0.0004}))["final cart position"] == "0.000 m"

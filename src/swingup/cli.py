@@ -416,9 +416,18 @@ def _spinner(message: str) -> Iterator[None]:
 
 
 def _fmt(value: Any, spec: str = ".3g", unit: str = "", scale: float = 1.0) -> str:
+    """``value * scale`` in format ``spec``; "-" if missing or not finite; a fixed-point
+    spec falls back to 3 significant digits for |value| >= 1e6 (no 40-digit numbers)."""
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "-"
-    return f"{value * scale:{spec}}{unit}"
+    value = value * scale
+    if spec.endswith("f") and abs(value) >= 1e6:
+        spec = ".3g"
+    return f"{value:{spec}}{unit}"
+
+
+#: A state component beyond this (m, m/s, rad, rad/s) means the closed loop ran away.
+RUNAWAY_STATE = 1e3
 
 
 def summary_rows(metrics: dict[str, Any]) -> list[tuple[str, str]]:
@@ -446,14 +455,20 @@ def summary_rows(metrics: dict[str, Any]) -> list[tuple[str, str]]:
 
 
 def run_warnings(metrics: dict[str, Any]) -> list[str]:
-    """What a run's summary must not let pass quietly: states that stopped being finite,
-    and a controller that fell back on most steps."""
+    """What a run's summary must not let pass quietly: states that stopped being finite or
+    ran away, and a controller that fell back on most steps."""
     warnings = []
     bad, steps = metrics.get("first_nonfinite_state_step"), metrics.get("steps") or 0
+    largest = metrics.get("max_abs_state")
     if bad is not None:
         warnings.append(
             f"WARNING: the state is not finite from step {bad} on: the closed loop diverged "
             "(check dt, the cost weights and the model)"
+        )
+    elif largest is not None and largest > RUNAWAY_STATE:
+        warnings.append(
+            f"WARNING: a state component reached {largest:.3g} (m, m/s, rad or rad/s): the "
+            "closed loop ran away (check dt, the cost weights and the model)"
         )
     fallback = metrics.get("fallback_steps") or 0
     if steps and fallback > steps / 2:
@@ -599,7 +614,8 @@ def run(
             result.save(out_dir)
         if animate is not None:
             _write_run_animation(animate, cfg, result)
-        title = f"{cfg.preset} / {cfg.controller}: {cfg.steps} steps of {cfg.dt:g} s"
+        steps_text = f"{cfg.steps} step{'' if cfg.steps == 1 else 's'}"
+        title = f"{cfg.preset} / {cfg.controller}: {steps_text} of {cfg.dt:g} s"
         _print_table(title, summary_rows(result.metrics) + [("wall time", f"{wall:.1f} s")])
         for warning in run_warnings(result.metrics):
             typer.echo(warning, err=True)
@@ -966,11 +982,10 @@ def plan(
         from swingup.planning import GUESSES
 
         names = [g.strip() for g in guesses.split(",") if g.strip()]
-        unknown = [g for g in names if g not in GUESSES] or ([] if names else ["(none)"])
-        if unknown:
-            raise ConfigError(
-                f"--guesses: unknown initial guess {unknown[0]!r}; choose from {','.join(GUESSES)}"
-            )
+        unknown = [g for g in names if g not in GUESSES]
+        if unknown or not names:
+            what = f"unknown initial guess {unknown[0]!r}" if unknown else "no initial guess"
+            raise ConfigError(f"--guesses: {what}; choose from {','.join(GUESSES)}")
         if horizon is not None and horizon < 1:
             raise ConfigError(f"--horizon must be a positive integer, got {horizon}")
         if max_iterations < 1:
@@ -1099,7 +1114,14 @@ def bench(
         bool,
         typer.Option("--quick", help="Fewer cases (H = 10 and MPPI K = 1024), fewer calls."),
     ] = False,
-    steps: Annotated[int, typer.Option("--steps", help="Control steps per episode.")] = 200,
+    steps: Annotated[
+        int,
+        typer.Option(
+            "--steps",
+            help="Control steps of each timed closed loop (the batched-throughput episodes "
+            "keep theirs: 40 steps with --quick, else 100).",
+        ),
+    ] = 200,
     compare: Annotated[
         bool,
         typer.Option(

@@ -204,7 +204,9 @@ def _coerce(name: str, current: Any, value: Any) -> Any:
                 if value.lower() not in ("true", "false", "1", "0"):
                     raise ValueError
                 return value.lower() in ("true", "1")
-            return bool(value)
+            if isinstance(value, bool) or (isinstance(value, int) and value in (0, 1)):
+                return bool(value)
+            raise ValueError  # 5 is not a bool
         if isinstance(current, int):
             if isinstance(value, float) and not value.is_integer():
                 raise ValueError
@@ -391,16 +393,17 @@ def _validate_kalman(config: Config) -> None:
 
 
 def _validate_cost(c: CostConfig) -> None:
-    if not all(math.isfinite(v) and v >= 0 for v in [*c.Q, c.R]):
-        raise ConfigError("cost weights Q and R must be finite and non-negative")
     non_negative = {
+        "cost.Q": c.Q,
+        "cost.R": [c.R],
         "cost.terminal_scale": [c.terminal_scale],
         "cost.angle_cos": c.angle_cos,
         "cost.cart_wall": [c.cart_wall],
     }
     for name, values in non_negative.items():
         if not all(math.isfinite(v) and v >= 0 for v in values):
-            raise ConfigError(f"{name} must be finite and >= 0, got {values}")
+            got = values if len(values) > 1 else values[0]
+            raise ConfigError(f"{name} must be finite and >= 0, got {got}")
     if not all(math.isfinite(v) for v in c.target):
         raise ConfigError(f"cost.target must be 6 finite numbers, got {c.target}")
     if not (math.isfinite(c.cart_limit) and c.cart_limit > 0):

@@ -147,11 +147,14 @@ def reproduce(
             raise ConfigError(f"{name} must be an integer >= {low}, got {value!r}")
     if timed_runs > runs:
         raise ConfigError(f"timed_runs ({timed_runs}) cannot exceed runs ({runs})")
+    if not controllers:
+        raise ConfigError(f"no controllers given; choose from {', '.join(CONTROLLERS)}")
     unknown = [c for c in controllers if c not in CONTROLLERS]
-    if unknown or not controllers:
-        raise ConfigError(
-            f"unknown controller(s) {unknown or controllers}; choose from {', '.join(CONTROLLERS)}"
-        )
+    if unknown:
+        raise ConfigError(f"unknown controller(s) {unknown}; choose from {', '.join(CONTROLLERS)}")
+    repeated = [c for i, c in enumerate(controllers) if c in controllers[:i]]
+    if repeated:
+        raise ConfigError(f"controller {repeated[0]!r} is listed more than once")
     if any(not isinstance(h, int) or h < 1 for h in horizons):
         raise ConfigError(f"horizons must be positive integers, got {horizons}")
     config = validate(apply_overrides(config, {"steps": steps}))
@@ -764,8 +767,13 @@ def write_outputs(
     return out
 
 
-def _differences(config: Config) -> list[str]:
-    """Where this run's setup differs from the authors' code (PAPER.md), as stated facts."""
+def _plural(count: int, noun: str) -> str:
+    return f"{count} {noun}{'' if count == 1 else 's'}"
+
+
+def _differences(config: Config, controllers: list[str]) -> list[str]:
+    """Where this run's setup differs from the authors' code (PAPER.md), as stated facts
+    (a controller's notes only if it ran)."""
     notes = []
     if config.model.gravity_typo:
         notes.append(
@@ -778,18 +786,19 @@ def _differences(config: Config) -> list[str]:
             "prints (m1 + m2)/2 · L1 g and the authors' code used it (rerun with "
             "`--typo` to see its effect)."
         )
-    if config.ddp.warm_start == "shift":
+    if config.ddp.warm_start == "shift" and {"ddp", "ilqr"} & set(controllers):
         notes.append(
             "DDP/iLQR start from random controls (Algorithm 1) only at step 0 and are "
             "warm-started from the shifted plan afterwards; the authors' code restarted "
             "from random controls at every step, which costs up to 50 iterations per "
             "step and explains much of Table I's 7.5 s / 0.58 s."
         )
-    notes.append(
-        '"DDP" here is full second-order DDP as the paper\'s text describes; the '
-        "authors' code ran iLQR (Gauss-Newton), reported as the iLQR row."
-    )
-    if (config.mppi.horizon or config.horizon) != 15:
+    if "ddp" in controllers:
+        notes.append(
+            '"DDP" here is full second-order DDP as the paper\'s text describes; the '
+            "authors' code ran iLQR (Gauss-Newton), reported as the iLQR row."
+        )
+    if "mppi" in controllers and (config.mppi.horizon or config.horizon) != 15:
         notes.append(
             f"MPPI uses horizon {config.mppi.horizon or config.horizon} (the paper's "
             "text says 10; the authors' code used 15)."
@@ -832,8 +841,8 @@ def report_markdown(raw, config: Config, t1, conv, claims, figures, gifs) -> str
     lines = [
         f"# Reproduction of Liu & Zhang, section III ({config.preset} preset)",
         "",
-        f"- {C} controllers × {S} initial states × {R} runs, "
-        f"{N1 - 1} steps of {float(raw['dt']):g} s, "
+        f"- {_plural(C, 'controller')} × {_plural(S, 'initial state')} × {_plural(R, 'run')}, "
+        f"{_plural(N1 - 1, 'step')} of {float(raw['dt']):g} s, "
         f"horizon {config.horizon}, DDP at most {config.ddp.max_iterations} iterations, "
         f"MPPI {config.mppi.samples} samples; gravity term: "
         f"{'paper typo' if config.model.gravity_typo else 'correct'}; seeds "
@@ -876,7 +885,7 @@ def report_markdown(raw, config: Config, t1, conv, claims, figures, gifs) -> str
         "",
         "## Where this setup differs from the paper",
         "",
-        *[f"- {note}" for note in _differences(config)],
+        *[f"- {note}" for note in _differences(config, [str(c) for c in raw["controllers"]])],
         "",
         "## Figures",
         "",

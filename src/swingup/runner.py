@@ -154,7 +154,9 @@ def compute_metrics(config: Config, trajectory: ClosedLoop) -> dict[str, Any]:
     )
     times = np.asarray(tr.solve_time, dtype=float)
     iterations = np.asarray(tr.info.iterations)
-    bad = np.flatnonzero(~np.all(np.isfinite(np.asarray(tr.states)), axis=1))
+    states = np.asarray(tr.states, dtype=float)
+    bad = np.flatnonzero(~np.all(np.isfinite(states), axis=1))
+    finite_states = np.abs(states[np.isfinite(states)])
     statuses = [Status(int(s)).name for s in np.asarray(tr.info.status)]
     metrics.update(
         solve_time_median_s=_float(np.median(times)) if times.size else None,
@@ -168,6 +170,7 @@ def compute_metrics(config: Config, trajectory: ClosedLoop) -> dict[str, Any]:
         ),
         fallback_steps=int(np.sum(np.asarray(tr.info.fallback))),
         first_nonfinite_state_step=int(bad[0]) if bad.size else None,
+        max_abs_state=float(finite_states.max()) if finite_states.size else None,
         status_counts={name: statuses.count(name) for name in dict.fromkeys(statuses)},
         controller=config.controller,
         preset=config.preset,
