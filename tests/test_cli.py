@@ -269,6 +269,36 @@ def test_ctrl_c_exits_130_without_results(cli, tmp_path, monkeypatch):
     assert not out.exists()
 
 
+def test_the_console_entry_point_ends_at_once_after_ctrl_c(tmp_path, monkeypatch):
+    """`swingup` (the entry point, not CliRunner's `main`) leaves by os._exit(130) after
+    Ctrl-C: the interpreter's and XLA's teardown could crash after an interrupted compile."""
+    import os
+
+    import swingup.runner
+    from swingup.cli import app
+
+    def interrupted(config, progress=None):
+        raise KeyboardInterrupt
+
+    class Exited(Exception):
+        pass
+
+    codes = []
+
+    def fake_exit(code):
+        codes.append(code)
+        raise Exited
+
+    monkeypatch.setattr(swingup.runner, "run", interrupted)
+    monkeypatch.setattr(os, "_exit", fake_exit)
+    with pytest.raises(Exited):
+        app(["run", *TINY, "--out", str(tmp_path / "run")], prog_name="swingup")
+    assert codes == [130]
+    with pytest.raises(SystemExit) as usage:  # other exits are ordinary
+        app(["run", "--steps", "abc"], prog_name="swingup")
+    assert usage.value.code == 2 and codes == [130]
+
+
 def test_tables_print_brackets_literally(capsys):
     """Table cells are plain text: units in brackets are not taken for rich markup."""
     from swingup.cli import _print_table

@@ -66,6 +66,20 @@ PRESET_SUMMARIES = {
 class _OneLineErrors(TyperGroup):
     """Report command-line usage errors as one ``error: ...`` line (exit 2), not a box."""
 
+    def __call__(self, *args, **kwargs):
+        """The console entry point (``swingup``; tests call ``main``).  After Ctrl-C the
+        process ends at once, without the interpreter's and XLA's teardown: that teardown
+        could crash (SIGSEGV, exit 139) when the interrupt had cut into a compile, as seen
+        with Ctrl-C during a sweep's first chunk."""
+        try:
+            return self.main(*args, **kwargs)
+        except SystemExit as done:
+            if done.code == EXIT_INTERRUPTED:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(EXIT_INTERRUPTED)
+            raise
+
     def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
         try:
             rv = super().main(
