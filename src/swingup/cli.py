@@ -494,12 +494,14 @@ def run_warnings(metrics: dict[str, Any]) -> list[str]:
 
 
 def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
+    """Label and value columns; values right-aligned while they are short (figures),
+    left-aligned when one is a sentence that will wrap."""
     from rich.table import Table
     from rich.text import Text
 
     table = Table(show_header=False)
     table.add_column(style="bold")
-    table.add_column(justify="right")
+    table.add_column(justify="right" if all(len(v) <= 30 for _, v in rows) else "left")
     for label, value in rows:
         table.add_row(Text(label), Text(value))  # plain text: "[ms]" is not markup
     console = _stdout_console()
