@@ -124,6 +124,8 @@ CASES = [
     ("ddp settings", "api", lambda: ddp.DDPSettings(max_iterations=0), "max_iterations must be"),
     ("ddp settings", "api", lambda: ddp.DDPSettings(line_search_factor=1.0), "in (0, 1)"),
     ("ddp settings", "api", lambda: _ddp_controller(warm_start="cold"), "unknown DDP warm"),
+    ("ddp settings", "api", lambda: _ddp_controller(init_scale=-1.0), "DDP init_scale"),
+    ("ddp settings", "cli", ["sweep", "--set", "ddp.tolerance=-1"], "DDP tolerance must"),
     ("shape", "api", lambda: _ddp_solve(jnp.zeros(6), jnp.zeros((5, 2))), "shape (10, 1)"),
     ("shape", "api", lambda: _ddp_solve(jnp.zeros(4), jnp.zeros(10)), "x0 must have shape (6,)"),
     ("shape", "api", lambda: _problem(cost=TrackingCost(jnp.ones(4), 1.0)), "Q must be"),
@@ -324,10 +326,39 @@ def test_a_run_that_ran_away_to_huge_finite_states_says_so():
     from swingup.cli import run_warnings, summary_rows
 
     metrics = {"steps": 10, "fallback_steps": 0, "first_nonfinite_state_step": None,
-               "max_abs_state": 1.5e39, "final_cart_position": -1.5e39}  # fmt: skip
+               "max_abs_position_or_rate": 1.5e39, "final_cart_position": -1.5e39}  # fmt: skip
     (warning,) = run_warnings(metrics)
     assert "reached 1.5e+39" in warning and "ran away" in warning
-    assert run_warnings({**metrics, "max_abs_state": 12.0}) == []
+    assert run_warnings({**metrics, "max_abs_position_or_rate": 12.0}) == []
     row = dict(summary_rows(metrics))["final cart position"]
     assert row == "-1.5e+39 m"  # not 40 digits
     assert dict(summary_rows({"final_cart_position": 0.0004}))["final cart position"] == "0.000 m"
+
+
+def test_jax_copies_of_a_ddp_controller_skip_its_checks():
+    """A gradient with respect to the controller (init_scale's derivative may be negative)
+    or a mapped copy is not a user's controller: JAX rebuilds it without the checks."""
+    controller = _ddp_controller(init_scale=1.0)
+    flipped = jax.tree.map(lambda a: -a, controller)
+    assert float(flipped.init_scale) == -1.0
+    x0 = jnp.zeros(6)
+
+    def first_force(c):
+        return jnp.sum(c.init(x0, jax.random.key(3)).us)
+
+    grad = jax.grad(first_force)(controller)
+    assert isinstance(grad, DDPController) and jnp.isfinite(grad.init_scale)
+
+
+def test_an_output_folder_that_cannot_be_looked_at_is_one_line(tmp_path, monkeypatch):
+    """Path.exists raises PermissionError under a folder the user cannot enter."""
+    import pathlib
+
+    from swingup.runner import prepare_output_dir
+
+    def denied(self):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(pathlib.Path, "exists", denied)
+    with pytest.raises(ConfigError, match="cannot write to output directory .*Permission denied"):
+        prepare_output_dir(tmp_path / "locked" / "run")

@@ -229,6 +229,22 @@ def test_a_failed_run_leaves_no_folders_behind(cli, tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
     res = cli("run", *TINY, "--steps", "0", "--animate", tmp_path / "movies" / "a.gif")
     assert res.exit_code == 2 and list(tmp_path.iterdir()) == []
+    # the animation's folder is made before the run (checked writable): removed too
+    movie = tmp_path / "movies" / "deep" / "a.gif"
+    res = cli("run", *TINY, "--animate", movie, "--out", tmp_path / "run")
+    assert res.exit_code == 130, res.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_show_config_does_not_build_a_mujoco_plant(cli, monkeypatch):
+    """Printing the gymnasium preset needs no MuJoCo extra: its plant is not built."""
+    import swingup.experiments.build
+
+    def no_plant(config):
+        raise AssertionError("show-config built the plant")
+
+    monkeypatch.setattr(swingup.experiments.build, "build_plant", no_plant)
+    assert _show(cli, "--preset", "gymnasium")["plant"]["engine"] == "mujoco-gym"
 
 
 @pytest.mark.parametrize(

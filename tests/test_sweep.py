@@ -220,15 +220,29 @@ def test_success_plot_groups_by_list_valued_factors(tmp_path):
     assert [p.name for p in paths] == ["success_vs_noise.png"]
 
 
-def test_an_unbounded_force_limit_survives_the_spec_file():
+def test_an_unbounded_force_limit_survives_the_spec_file(tmp_path):
     """u_max = inf is a factor value like any other: spec.json keeps it ("inf", not null),
     so a resumed sweep matches its folder, and its cells run without a limit."""
+    from swingup.runner import write_json
     from swingup.sweep import _without_speed_settings, cell_config
 
     spec = _spec(factors={"u_max": [float("inf"), 30.0]})
-    saved = json.loads(json.dumps(spec.to_dict()))
+    write_json(tmp_path / "spec.json", spec.to_dict())  # strict JSON: inf would be null
+    saved = json.loads((tmp_path / "spec.json").read_text())
     assert saved["factors"]["u_max"] == ["inf", 30.0]
     again = SweepSpec(**saved)
     limits = [cell_config(again, cell).u_max for cell in again.cells()]
     assert limits == [float("inf"), 30.0]
     assert _without_speed_settings(saved) == _without_speed_settings(spec.to_dict())
+
+
+def test_a_folder_that_stored_vary_values_as_strings_still_resumes():
+    """Before session 21 `--vary` stored its values as strings: the same sweep now."""
+    from swingup.sweep import _without_speed_settings
+
+    spec = _spec(factors={"ddp.max_iterations": [3, 5], "cost.Q": [[1.0] * 6]})
+    old = spec.to_dict()
+    old["factors"] = {"ddp.max_iterations": ["3", "5"], "cost.Q": ["1,1,1,1,1,1"]}
+    assert _without_speed_settings(old) == _without_speed_settings(spec.to_dict())
+    old["factors"]["ddp.max_iterations"] = ["3", "6"]
+    assert _without_speed_settings(old) != _without_speed_settings(spec.to_dict())

@@ -75,8 +75,11 @@ class _OneLineErrors(TyperGroup):
             return self.main(*args, **kwargs)
         except SystemExit as done:
             if done.code == EXIT_INTERRUPTED:
-                sys.stdout.flush()
-                sys.stderr.flush()
+                for stream in (sys.stdout, sys.stderr):
+                    try:
+                        stream.flush()
+                    except (OSError, ValueError):  # closed, or a broken pipe
+                        pass
                 os._exit(EXIT_INTERRUPTED)
             raise
 
@@ -309,12 +312,12 @@ def _run_flags(controller, x0, steps, seed, horizon, u_max, plant) -> dict[str, 
     }  # fmt: skip
 
 
-def _checked(config: Config) -> Config:
-    """``config`` once its controller and plant could be built (the solvers' own checks
-    run), before any output is written."""
+def _checked(config: Config, plant: bool = True) -> Config:
+    """``config`` once its controller (and ``plant``: its plant) could be built, so the
+    solvers' own checks ran, before any output is written."""
     from swingup.experiments.build import check
 
-    return check(config)
+    return check(config, plant=plant)
 
 
 def _timestamp() -> str:
@@ -329,6 +332,37 @@ def _fresh_dir(base: Path) -> Path:
     return path
 
 
+def _missing_folders(*paths: Path) -> list[Path]:
+    """The folders among ``paths`` and their parents that do not exist yet, deepest first
+    (one that cannot be looked at counts as existing)."""
+    missing = []
+    for path in paths:
+        for folder in (path, *path.parents):
+            try:
+                if folder.exists():
+                    break
+            except OSError:
+                break
+            missing.append(folder)
+    return sorted(dict.fromkeys(missing), key=lambda f: len(f.parts), reverse=True)
+
+
+@contextmanager
+def _removed_if_failed(*paths: Path) -> Iterator[None]:
+    """If the body fails or is interrupted, remove the folders it created among ``paths``
+    and their parents, where they are still empty."""
+    missing = _missing_folders(*paths)
+    try:
+        yield
+    except BaseException:
+        for folder in missing:
+            try:
+                folder.rmdir()  # only succeeds if empty
+            except OSError:
+                pass
+        raise
+
+
 @contextmanager
 def _output_dir(out: Path | None, default: Path) -> Iterator[Path]:
     """Create the output folder up front (fail fast) and yield it; if the body fails or is
@@ -336,18 +370,8 @@ def _output_dir(out: Path | None, default: Path) -> Iterator[Path]:
     from swingup.runner import prepare_output_dir
 
     path = out if out is not None else _fresh_dir(default)
-    created = [p for p in (path, *path.parents) if not p.exists()]  # deepest first
-    path = prepare_output_dir(path)
-
-    try:
-        yield path
-    except BaseException:
-        for folder in created:
-            try:
-                folder.rmdir()  # only succeeds if still empty
-            except OSError:
-                break
-        raise
+    with _removed_if_failed(path):
+        yield prepare_output_dir(path)
 
 
 def _enable_compilation_cache() -> None:
@@ -440,7 +464,8 @@ def _fmt(value: Any, spec: str = ".3g", unit: str = "", scale: float = 1.0) -> s
     return f"{value:{spec}}{unit}"
 
 
-#: A state component beyond this (m, m/s, rad, rad/s) means the closed loop ran away.
+#: A cart position, velocity or angular rate beyond this (m, m/s, rad/s) means the closed
+#: loop ran away.
 RUNAWAY_STATE = 1e3
 
 
@@ -473,7 +498,7 @@ def run_warnings(metrics: dict[str, Any]) -> list[str]:
     ran away, and a controller that fell back on most steps."""
     warnings = []
     bad, steps = metrics.get("first_nonfinite_state_step"), metrics.get("steps") or 0
-    largest = metrics.get("max_abs_state")
+    largest = metrics.get("max_abs_position_or_rate")
     if bad is not None:
         warnings.append(
             f"WARNING: the state is not finite from step {bad} on: the closed loop diverged "
@@ -481,8 +506,8 @@ def run_warnings(metrics: dict[str, Any]) -> list[str]:
         )
     elif largest is not None and largest > RUNAWAY_STATE:
         warnings.append(
-            f"WARNING: a state component reached {largest:.3g} (m, m/s, rad or rad/s): the "
-            "closed loop ran away (check dt, the cost weights and the model)"
+            f"WARNING: the cart's position or a velocity reached {largest:.3g} (m, m/s or "
+            "rad/s): the closed loop ran away (check dt, the cost weights and the model)"
         )
     fallback = metrics.get("fallback_steps") or 0
     if steps and fallback > steps / 2:
@@ -612,24 +637,25 @@ def run(
     with _user_errors():
         flags = _run_flags(controller, x0, steps, seed, horizon, u_max, plant)
         cfg = _checked(resolve_config(preset, config, set_, flags))
-        if animate is not None:
-            from swingup.animation import check_animation_path
-            from swingup.runner import check_output_file
-
-            check_output_file(check_animation_path(animate), "animation file")
         default = Path("runs") / f"{cfg.preset}-{cfg.controller}-{_timestamp()}"
-        with _output_dir(out, default) as out_dir:
-            _enable_compilation_cache()
-            from swingup.runner import run as run_config
+        with _removed_if_failed(*([] if animate is None else [animate.parent])):
+            if animate is not None:
+                from swingup.animation import check_animation_path
+                from swingup.runner import check_output_file
 
-            t0 = time.perf_counter()
-            with _step_progress(cfg.steps) as progress:
-                result = run_config(cfg, progress)
-            wall = time.perf_counter() - t0
-            result.metrics["wall_time_s"] = wall
-            result.save(out_dir)
-        if animate is not None:
-            _write_run_animation(animate, cfg, result)
+                check_output_file(check_animation_path(animate), "animation file")
+            with _output_dir(out, default) as out_dir:
+                _enable_compilation_cache()
+                from swingup.runner import run as run_config
+
+                t0 = time.perf_counter()
+                with _step_progress(cfg.steps) as progress:
+                    result = run_config(cfg, progress)
+                wall = time.perf_counter() - t0
+                result.metrics["wall_time_s"] = wall
+                result.save(out_dir)
+            if animate is not None:
+                _write_run_animation(animate, cfg, result)
         steps_text = f"{cfg.steps} step{'' if cfg.steps == 1 else 's'}"
         title = f"{cfg.preset} / {cfg.controller}: {steps_text} of {cfg.dt:g} s"
         _print_table(title, summary_rows(result.metrics) + [("wall time", f"{wall:.1f} s")])
@@ -784,12 +810,6 @@ def _number_list(text: str | None, name: str, allow_inf: bool = False) -> list[f
     return parse_numbers(text, name, len(text.split(",")), allow_inf=allow_inf)
 
 
-def _typed_values(config: Config, key: str, values: list[str]) -> list[Any]:
-    """``values`` of ``--vary KEY=...`` as the config key's type (numbers, not strings, for
-    a numeric key); a value the key cannot take is a ConfigError naming it."""
-    return [_dotted(apply_overrides(config, {key: v}).to_dict(), key) for v in values]
-
-
 def _dotted(tree: dict, key: str):
     """The value at dotted ``key`` of a nested dict, or None where there is none."""
     for part in key.split("."):
@@ -882,7 +902,7 @@ def sweep(
         if impulse_step is not None:
             flags["plant.impulse_step"] = impulse_step
         cfg = resolve_config(preset, config, set_, flags)
-        from swingup.sweep import SweepSpec, run_sweep
+        from swingup.sweep import SweepSpec, factor_values, run_sweep
 
         if workers < 1:
             raise ConfigError(f"--workers must be a positive integer, got {workers}")
@@ -911,7 +931,7 @@ def sweep(
             list_valued = isinstance(_dotted(base, key), list)
             separator = ";" if list_valued or ";" in value else ","  # ';' between list values
             items = [v.strip() for v in value.split(separator) if v.strip()]
-            factors[key] = _typed_values(cfg, key, items)
+            factors[key] = factor_values(cfg, key, items)  # numbers for a numeric key
         spec = SweepSpec(
             base=base,
             factors=factors,
@@ -1082,7 +1102,9 @@ def show_config(
     """Print the resolved and checked config (the options of `run`) as TOML or JSON."""
     with _user_errors():
         flags = _run_flags(controller, x0, steps, seed, horizon, u_max, plant)
-        typer.echo(_dump(_checked(resolve_config(preset, config, set_, flags)), fmt))
+        cfg = resolve_config(preset, config, set_, flags)
+        # a MuJoCo plant needs its extra; what it is given is checked by validate
+        typer.echo(_dump(_checked(cfg, plant=cfg.plant.engine == "swingup"), fmt))
 
 
 # --- TOML output ---------------------------------------------------------------------------
@@ -1164,13 +1186,14 @@ def bench(
                 raise ConfigError(
                     f"--compare needs {', '.join(missing)}: pip install 'swingup[bench]'"
                 )
-        if json_out is not None:
-            from swingup.runner import check_output_file
+        with _removed_if_failed(*([] if json_out is None else [json_out.parent])):
+            if json_out is not None:
+                from swingup.runner import check_output_file
 
-            check_output_file(json_out, "--json file")
-        from swingup.bench import run_bench
+                check_output_file(json_out, "--json file")
+            from swingup.bench import run_bench
 
-        report = run_bench(quick=quick, steps=steps, compare=compare)
+            report = run_bench(quick=quick, steps=steps, compare=compare)
         rows = []
         for name, r in report["results"].items():
             extra = (

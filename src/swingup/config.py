@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from swingup.errors import ConfigError
 
 CONTROLLERS = ("ddp", "ilqr", "mppi")
@@ -204,7 +206,9 @@ def _coerce(name: str, current: Any, value: Any) -> Any:
                 if value.lower() not in ("true", "false", "1", "0"):
                     raise ValueError
                 return value.lower() in ("true", "1")
-            if isinstance(value, bool) or (isinstance(value, int) and value in (0, 1)):
+            if isinstance(value, bool | np.bool_) or (
+                isinstance(value, int | np.integer) and value in (0, 1)
+            ):
                 return bool(value)
             raise ValueError  # 5 is not a bool
         if isinstance(current, int):

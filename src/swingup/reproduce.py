@@ -555,7 +555,7 @@ RAW_FILE = "raw.npz"
 RAW_REQUIRED = (
     "controllers", "states", "controls", "dt", "threshold", "seeds", "horizons",
     "timed_solve_time", "timed_compile_time", "timed_iterations", "simulation_time",
-    "wall_time_s", *HORIZON_FIELDS,
+    "wall_time_s", "horizon_status", "horizon_cost", "horizon_newton_share", "horizon_mu_max",
 )  # fmt: skip
 TABLE1_COLUMNS = (
     ("controller", "controller", "{}"),

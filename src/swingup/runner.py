@@ -156,7 +156,9 @@ def compute_metrics(config: Config, trajectory: ClosedLoop) -> dict[str, Any]:
     iterations = np.asarray(tr.info.iterations)
     states = np.asarray(tr.states, dtype=float)
     bad = np.flatnonzero(~np.all(np.isfinite(states), axis=1))
-    finite_states = np.abs(states[np.isfinite(states)])
+    # the cart and the rates: the angles are not wrapped, a spinning pendulum grows them
+    moving = states[:, [0, 1, 3, 5]]
+    moving = np.abs(moving[np.isfinite(moving)])
     statuses = [Status(int(s)).name for s in np.asarray(tr.info.status)]
     metrics.update(
         solve_time_median_s=_float(np.median(times)) if times.size else None,
@@ -170,7 +172,7 @@ def compute_metrics(config: Config, trajectory: ClosedLoop) -> dict[str, Any]:
         ),
         fallback_steps=int(np.sum(np.asarray(tr.info.fallback))),
         first_nonfinite_state_step=int(bad[0]) if bad.size else None,
-        max_abs_state=float(finite_states.max()) if finite_states.size else None,
+        max_abs_position_or_rate=float(moving.max()) if moving.size else None,
         status_counts={name: statuses.count(name) for name in dict.fromkeys(statuses)},
         controller=config.controller,
         preset=config.preset,
@@ -199,10 +201,10 @@ def prepare_output_dir(out_dir: str | os.PathLike, what: str = "output directory
     """Create ``out_dir`` (and parents) and check that it is writable; ``what`` names it
     in the error."""
     out = Path(out_dir)
-    blocking = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
-    if blocking is not None:
-        raise ConfigError(f"cannot use {what} {str(out)!r}: {str(blocking)!r} is not a folder")
     try:
+        blocking = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
+        if blocking is not None:
+            raise ConfigError(f"cannot use {what} {str(out)!r}: {str(blocking)!r} is not a folder")
         out.mkdir(parents=True, exist_ok=True)
         probe = tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-", delete=True)
         probe.close()

@@ -336,20 +336,40 @@ def check_spec(spec: SweepSpec) -> SweepSpec:
     for name, values in spec.factors.items():
         if not values:
             raise ConfigError(f"factor {name!r} has no values")
-        repeated = [v for i, v in enumerate(values) if v in values[:i]]
-        if repeated:
-            raise ConfigError(f"factor {name!r} lists {repeated[0]!r} more than once")
     for delta in spec.factors.get("mismatch", []):
         if not (isinstance(delta, int | float) and 0 <= delta < 1):
             raise ConfigError(f"mismatch must be a fraction in [0, 1), got {delta!r}")
+    from swingup.experiments.build import check
+
     for cell in spec.cells():
-        steps = cell_config(spec, cell).steps
-        if spec.hold_steps > steps:
+        config = check(cell_config(spec, cell))  # the solvers' own settings too
+        if spec.hold_steps > config.steps:
             raise ConfigError(
-                f"--hold-steps ({spec.hold_steps}) is longer than the episode ({steps} steps); "
-                "lower it or raise --steps"
+                f"--hold-steps ({spec.hold_steps}) is longer than the episode "
+                f"({config.steps} steps); lower it or raise --steps"
             )
     return spec
+
+
+def _check_no_repeats(spec: SweepSpec) -> None:
+    """What a sweep started now must not do (a folder started before may, and still
+    resumes): list a factor value twice."""
+    for name, values in spec.factors.items():
+        repeated = [v for i, v in enumerate(values) if v in values[:i]]
+        if repeated:
+            raise ConfigError(f"factor {name!r} lists {repeated[0]!r} more than once")
+
+
+def factor_values(base: Config, key: str, values: list[Any]) -> list[Any]:
+    """``values`` of config key ``key`` (as ``--vary`` reads them, strings included) in
+    the key's own type, JSON-ready (an infinite number as "inf")."""
+    typed = []
+    for value in values:
+        config = apply_overrides(base, {key: value})
+        for part in key.split("."):
+            config = getattr(config, part)
+        typed.append(jsonable(config))
+    return typed
 
 
 #: Settings of the base config that change the speed only (up to rounding), ignored when
@@ -360,10 +380,18 @@ SPEED_ONLY = (("mppi", "rollout_chunk"),)
 
 def _without_speed_settings(spec: dict) -> dict:
     """A spec dict (``SweepSpec.to_dict``), as it reads back from JSON, without the
-    ``SPEED_ONLY`` settings."""
+    ``SPEED_ONLY`` settings, and with the values of config-key factors in the key's type
+    (folders started before session 21 hold ``--vary``'s values as strings)."""
     spec = json.loads(json.dumps(spec))
     for section, key in SPEED_ONLY:
         spec.get("base", {}).get(section, {}).pop(key, None)
+    try:
+        base = apply_overrides(Config(), spec.get("base", {}))
+        for name, values in spec.get("factors", {}).items():
+            if name not in FACTOR_KEYS and name != "mismatch":
+                spec["factors"][name] = factor_values(base, name, values)
+    except (ConfigError, AttributeError, TypeError):
+        pass  # a spec this version cannot read: compared as it is
     return spec
 
 
@@ -390,6 +418,7 @@ def run_sweep(
                 "use a new --out folder to start another sweep"
             )
     else:
+        _check_no_repeats(spec)
         write_json(spec_path, spec.to_dict())
     (out / "chunks").mkdir(exist_ok=True)
     tasks = plan_chunks(spec, out)

@@ -34,7 +34,7 @@ import numpy as np
 
 from swingup.errors import ConfigError
 from swingup.problem import Problem
-from swingup.pytree import concrete
+from swingup.pytree import checked_dataclass, concrete
 from swingup.solvers import ddp, mppi
 from swingup.status import Status
 
@@ -103,7 +103,7 @@ def _next_state(
     return jnp.where(finite, u, 0.0), new, ~ok | ~finite
 
 
-@jax.tree_util.register_dataclass
+@checked_dataclass  # JAX's copies (gradients, batches) skip __post_init__'s checks
 @dataclass(frozen=True)
 class DDPController:
     """DDP (``settings.second_order=True``) or iLQR inside receding-horizon MPC."""

@@ -167,12 +167,14 @@ def build_controller(config: Config) -> DDPController | MPPIController:
     )
 
 
-def check(config: Config) -> Config:
-    """``config`` if a run can be built from it: ``validate``, then the controller and the
-    plant built once, so that the checks of the solvers' own settings (``DDPSettings``,
-    ``MPPISettings``, ...) run too.  Raises ConfigError naming the bad setting."""
+def check(config: Config, plant: bool = True) -> Config:
+    """``config`` if a run can be built from it: ``validate``, then the controller (and
+    with ``plant`` the plant) built once, so that the checks of the solvers' own settings
+    (``DDPSettings``, ``MPPISettings``, ...) run too.  Raises ConfigError naming the bad
+    setting."""
     build_controller(config)
-    build_plant(config)
+    if plant:
+        build_plant(config)
     return config
 
 
