@@ -13,15 +13,17 @@ import tempfile
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from swingup import CartDoublePendulum, ConfigError, Discretization
 from swingup.cli import app
 from swingup.config import apply_overrides, load_toml, validate
-from swingup.control import DDPController, MPPIController
+from swingup.control import DDPController, KalmanObserved, MPPIController
 from swingup.costs import TrackingCost
 from swingup.experiments import build_controller, build_plant, build_problem, get_preset
+from swingup.planning import plan
 from swingup.plant import Plant
 from swingup.problem import Problem
 from swingup.sim import simulate, simulate_many
@@ -62,7 +64,8 @@ def _api_simulate(x0, steps=5):
 def _api_simulate_many(starts, keys):
     config = apply_overrides(_default(), {"controller": "ilqr"})
     x0s = jnp.zeros((starts, 6))
-    keys = jax.random.split(jax.random.key(0), keys)
+    key = jax.random.key(0)
+    keys = key if keys is None else jax.random.split(key, keys)  # None: one key, not N
     return simulate_many(build_controller(config), build_plant(config), x0s, 5, keys)
 
 
@@ -83,8 +86,12 @@ def _ddp_controller(**options):
     return DDPController(_problem(), **options)
 
 
-def _ddp_solve(x0, us):
-    return ddp.solve(_problem(), x0, us)
+def _ddp_solve(x0, us, xs=None):
+    return ddp.solve(_problem(), x0, us, xs_init=xs)
+
+
+def _mppi_solve(x0, us):
+    return mppi.solve(_problem(), x0, us, jax.random.key(0), mppi.MPPISettings(samples=8))
 
 
 # (category, surface, input, needle).  CLI input: argv after `swingup`; TOML input: a key
@@ -133,13 +140,37 @@ CASES = [
     ("steps", "api", lambda: _api_simulate(jnp.zeros(6), steps=0), "steps must be a positive"),
     ("u_max", "api", lambda: _problem(u_max=-1.0), "u_max must be positive"),
     ("u_max", "api", lambda: _problem(u_max=math.nan), "u_max must be positive"),
-    ("samples", "api", lambda: _mppi(samples=0), "samples and iterations must be >= 1"),
-    ("samples", "api", lambda: _mppi(rollout_chunk=-1), "rollout_chunk >= 0"),
+    ("samples", "api", lambda: _mppi(samples=0), "MPPI samples must be a positive integer"),
+    ("samples", "api", lambda: _mppi(rollout_chunk=-1), "rollout_chunk must be an integer >= 0"),
     ("samples", "cli", ["run", "--set", "mppi.rollout_chunk=-1"], "mppi.rollout_chunk must be"),
     ("lambda", "cli", ["sweep", "--set", "mppi.temperature=0"], "mppi.temperature must be"),
-    ("lambda", "api", lambda: _mppi(temperature=-1.0), "temperature must be positive"),
+    ("lambda", "api", lambda: _mppi(temperature=-1.0), "temperature must be finite and positive"),
     ("sigma", "toml", "negative sigma", "mppi.sigma must be positive"),
-    ("sigma", "api", lambda: _mppi(sigma=0.0), "sigma must be positive"),
+    ("sigma", "api", lambda: _mppi(sigma=0.0), "sigma must be finite and positive"),
+    ("mppi settings", "api", lambda: _mppi(noise_smoothing=1.5), "noise_smoothing must be"),
+    ("mppi settings", "api", lambda: _mppi(sigma_decay=0.0), "sigma_decay must be finite"),
+    ("mppi settings", "api", lambda: _mppi(control_cost=-1.0), "control_cost must be finite"),
+    ("mppi settings", "api", lambda: _mppi(samples=3.5), "MPPI samples must be a positive"),
+    # plans and states of the wrong shape are not reshaped into others
+    ("shape", "api", lambda: _mppi_solve(jnp.zeros(6), jnp.zeros((5, 2))), "MPPI us must have"),
+    ("shape", "api", lambda: _mppi_solve(jnp.zeros((6, 1)), jnp.zeros((10, 1))), "MPPI x0"),
+    (
+        "shape",
+        "api",
+        lambda: _ddp_solve(jnp.zeros(6), jnp.zeros((10, 1)), jnp.zeros((5, 6))),
+        "DDP xs_init must have shape (11, 6)",
+    ),  # fmt: skip
+    (
+        "shape",
+        "api",
+        lambda: _ddp_controller().init(jnp.zeros((6, 1)), jax.random.key(0)),
+        "init: x0 must have shape (6,)",
+    ),  # fmt: skip
+    ("shape", "api", lambda: _mppi().init(jnp.zeros(5), jax.random.key(0)), "x0 must have"),
+    ("shape", "api", lambda: _problem(u_max=jnp.array([5.0, 3.0])), "u_max must be a scalar"),
+    ("plant", "api", lambda: Plant(_problem().dynamics, u_max=jnp.ones(2)), "u_max must be a"),
+    ("plant", "api", lambda: Plant(_problem().dynamics, impulse_step=2.5), "whole number"),
+    ("plant", "api", lambda: Plant(_problem().dynamics, impulse_step=-1), "whole number"),
     ("u_max", "cli", ["sweep", "--u-max", "30,0"], "u_max must be positive"),
     ("u_max", "cli", ["run", "--u-max", "-1"], "u_max must be positive"),
     ("u_max", "toml", "negative u_max", "plant.u_max must be positive"),
@@ -167,6 +198,25 @@ CASES = [
         "impulse_step (50) must be below steps (10)",
     ),
     ("seed", "cli", ["run", "--seed", "99999999999999999999"], "seed must fit in 64 bits"),
+    ("seed", "cli", ["sweep", "--seed=-1"], "a sweep's seed must be an integer >= 0"),
+    ("plan", "api", lambda: plan(_default(), 5, np.zeros((6, 1))), "x0 must be 6 finite"),
+    ("settings", "api", lambda: DDPController(_problem(), mppi.MPPISettings()), "needs ddp."),
+    ("settings", "api", lambda: MPPIController(_problem(), ddp.DDPSettings()), "needs mppi."),
+    ("plan", "api", lambda: plan(_default(), 5, random_seeds=0), "random_seeds must be"),
+    ("plan", "api", lambda: plan(_default(), 5, random_scale=-1.0), "random_scale must be"),
+    ("shape", "api", lambda: _api_simulate_many(2, None), "got a single key"),
+    (
+        "kalman",
+        "api",
+        lambda: KalmanObserved(_ddp_controller(), [0.01] * 5, [0.0] * 6),
+        "Kalman measurement_noise needs 6 values",
+    ),  # fmt: skip
+    (
+        "kalman",
+        "api",
+        lambda: KalmanObserved(_ddp_controller(), [-0.01] * 6, [0.0] * 6),
+        "measurement_noise must be > 0",
+    ),  # fmt: skip
     ("value type", "toml", "bool for number", "steps must be an integer"),
     ("value type", "toml", "number for bool", "model.gravity_typo must be a bool, got 5"),
     ("controller", "cli", ["reproduce", "--controllers", "ilqr,ilqr"], "'ilqr' is listed more"),

@@ -146,9 +146,13 @@ def plan(
     if isinstance(N, bool) or not isinstance(N, int | np.integer) or N < 1:
         raise ConfigError(f"horizon must be a positive integer, got {N!r}")
     N = int(N)
-    x0 = list(config.x0 if x0 is None else x0)
-    if len(x0) != 6 or not all(math.isfinite(float(v)) for v in x0):
-        raise ConfigError(f"x0 must be 6 finite numbers, got {x0}")
+    given = config.x0 if x0 is None else x0
+    try:
+        x0 = np.asarray(given, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"x0 must be 6 finite numbers, got {given!r}") from None
+    if x0.shape != (6,) or not np.all(np.isfinite(x0)):
+        raise ConfigError(f"x0 must be 6 finite numbers (shape (6,)), got {x0.tolist()}")
     config = validate(dataclasses.replace(config, x0=[float(v) for v in x0]))
     unknown = [g for g in guesses if g not in GUESSES]
     if unknown or not guesses:
@@ -158,6 +162,10 @@ def plan(
         )
     if max_iterations < 1:
         raise ConfigError(f"max_iterations must be a positive integer, got {max_iterations}")
+    if "random" in guesses and not (isinstance(random_seeds, int) and random_seeds >= 1):
+        raise ConfigError(f"random_seeds must be an integer >= 1, got {random_seeds!r}")
+    if "random" in guesses and not (math.isfinite(random_scale) and random_scale > 0):
+        raise ConfigError(f"random_scale must be a positive force in N, got {random_scale!r}")
 
     problem = build_problem(config, N)
     x = jnp.asarray(config.x0, dtype=float)

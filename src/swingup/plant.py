@@ -80,10 +80,21 @@ class Plant:
             ("force_noise", lambda v: np.isfinite(v) & (v >= 0), "must be finite and >= 0"),
             ("impulse", np.isfinite, "must be finite"),
         )
+        whole = lambda v: np.isfinite(v) & (v >= 0) & (v == np.round(v))  # noqa: E731
+        checks += (
+            ("impulse_step", whole, "must be a whole number of steps >= 0"),
+            ("impulse_period", whole, "must be a whole number of steps >= 0 (0: once)"),
+        )
         for name, ok, rule in checks:
             value = concrete(getattr(self, name))
             if value is not None and not np.all(ok(value)):
                 raise ConfigError(f"Plant {name} {rule}, got {value.tolist()}")
+        m = self.control_dim
+        if jnp.shape(self.u_max) not in ((), (m,)):
+            raise ConfigError(
+                f"Plant u_max must be a scalar or of shape ({m},), got shape "
+                f"{jnp.shape(self.u_max)}"
+            )
 
     @property
     def dt(self):

@@ -32,6 +32,12 @@ class Problem:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "horizon", positive_int(self.horizon, "horizon"))
+        m = self.control_dim
+        if self.u_max is not None and jnp.shape(self.u_max) not in ((), (m,)):
+            raise ConfigError(
+                f"u_max must be a scalar or of shape ({m},) (one limit per input), got shape "
+                f"{jnp.shape(self.u_max)}"
+            )
         u_max = None if self.u_max is None else concrete(self.u_max)
         if u_max is not None and not np.all(u_max > 0):  # NaN fails too
             raise ConfigError(
@@ -54,6 +60,18 @@ class Problem:
     @property
     def control_dim(self) -> int:
         return self.dynamics.control_dim
+
+    def checked_plan(self, x0, us, who: str, us_name: str = "us") -> tuple[jax.Array, jax.Array]:
+        """``x0`` as a float (n,) and ``us`` as a float (H, m) (``us`` may be (H,) when m
+        = 1); a ConfigError naming ``who`` (the solver) on any other shape: a plan of the
+        right size in the wrong shape is not reshaped into another plan."""
+        H, n, m = self.horizon, self.state_dim, self.control_dim
+        x0, us = jnp.asarray(x0, dtype=float), jnp.asarray(us, dtype=float)
+        if x0.shape != (n,):
+            raise ConfigError(f"{who} x0 must have shape ({n},), got {x0.shape}")
+        if us.shape != (H, m) and not (m == 1 and us.shape == (H,)):
+            raise ConfigError(f"{who} {us_name} must have shape ({H}, {m}), got {us.shape}")
+        return x0, us.reshape(H, m)
 
     def clip(self, us: jax.Array) -> jax.Array:
         """Project controls onto the box |u| <= u_max."""

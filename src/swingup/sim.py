@@ -67,7 +67,8 @@ def simulate(controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Ar
     Each step: the controller sees ``plant.observe(x)`` (the true state plus measurement
     noise), commands ``u`` (what ``controls`` records), and the plant moves under
     ``plant.force(u)`` (saturated, disturbed); ``states`` are the true states.  ``plant``
-    is a ``Plant`` or any JAX ``step(x, u)`` system (no disturbances).  The controller's
+    is a ``Plant`` or a discrete system with ``step(x, u)``, ``dt``, ``state_dim`` and
+    ``control_dim`` (a ``Discretization``; no disturbances).  The controller's
     key is ``key``; the plant's is ``plant_key(key)``.
     """
     plant = as_plant(plant)
@@ -108,6 +109,11 @@ def simulate_many(
     A large ``batch_size`` is for wide hardware (a GPU) and fixed-work controllers."""
 
     x0s = jnp.asarray(x0s)
+    if jnp.ndim(keys) == 0:
+        raise ConfigError(
+            "simulate_many needs one key per episode, got a single key: pass "
+            "jax.random.split(key, N)"
+        )
     if x0s.ndim != 2 or len(keys) != len(x0s):
         raise ConfigError(
             f"simulate_many needs x0s of shape (N, n) and N keys, got x0s {x0s.shape} and "

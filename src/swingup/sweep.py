@@ -328,6 +328,8 @@ def check_spec(spec: SweepSpec) -> SweepSpec:
     for name, value in counts.items():
         if not isinstance(value, int) or value < 1:
             raise ConfigError(f"--{name.replace('_', '-')} must be a positive integer, got {value}")
+    if not isinstance(spec.seed, int) or spec.seed < 0:  # NumPy's seed sequence needs it
+        raise ConfigError(f"a sweep's seed must be an integer >= 0, got {spec.seed!r}")
     ranges = {"rate_range": spec.rate_range, "cart_range": spec.cart_range}
     ranges["cart_tolerance"] = spec.cart_tolerance
     for name, value in ranges.items():

@@ -154,6 +154,9 @@ class KalmanObserved:
         n = self.problem.state_dim
         for name in ("measurement_noise", "process_noise"):
             value = getattr(self, name)
+            if isinstance(value, int | float | list | tuple):  # a user's numbers: as an array
+                value = jnp.asarray(value, dtype=float)
+                object.__setattr__(self, name, value)
             if not _concrete(value):  # traced, or a placeholder while lowering
                 continue
             if value.shape != (n,):

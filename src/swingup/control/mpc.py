@@ -73,7 +73,8 @@ def shift(a: jax.Array) -> jax.Array:
 
 def _initial_state(problem: Problem, us: jax.Array, x0: jax.Array, key) -> PlanState:
     H, n, m = problem.horizon, problem.state_dim, problem.control_dim
-    xs = problem.rollout(jnp.asarray(x0, dtype=float), us)
+    x0, us = problem.checked_plan(x0, us, "the controller's init:")
+    xs = problem.rollout(x0, us)
     return PlanState(us, xs, jnp.zeros((H, m, n)), key, ddp.Regularization.init())
 
 
@@ -116,6 +117,10 @@ class DDPController:
     xla_disabled_passes: ClassVar[tuple[str, ...]] = ddp.XLA_DISABLED_PASSES
 
     def __post_init__(self) -> None:
+        if not isinstance(self.settings, ddp.DDPSettings):
+            raise ConfigError(
+                f"DDPController needs ddp.DDPSettings, got {type(self.settings).__name__}"
+            )
         if self.warm_start not in WARM_STARTS:
             raise ConfigError(
                 f"unknown DDP warm start {self.warm_start!r}; choose one of {WARM_STARTS}"
@@ -165,6 +170,16 @@ class MPPIController:
     def __post_init__(self) -> None:
         if not (isinstance(self.threads, int) and self.threads >= 1):
             raise ConfigError(f"MPPI threads must be an integer >= 1, got {self.threads!r}")
+        if not isinstance(self.settings, mppi.MPPISettings):
+            raise ConfigError(
+                f"MPPIController needs mppi.MPPISettings, got {type(self.settings).__name__}"
+            )
+        system = getattr(self.problem.dynamics, "system", None)
+        if self.settings.energy_shaping and not hasattr(system, "energy"):
+            raise ConfigError(
+                "MPPI energy_shaping needs a model (problem.dynamics.system) with an "
+                "energy(x) method"
+            )
 
     def init(self, x0: jax.Array, key: jax.Array) -> PlanState:
         us = jnp.zeros((self.problem.horizon, self.problem.control_dim))

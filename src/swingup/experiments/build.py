@@ -108,12 +108,6 @@ def build_controller(config: Config) -> DDPController | MPPIController:
         if s.model_substeps:
             dynamics = dataclasses.replace(problem.dynamics, substeps=s.model_substeps)
             problem = dataclasses.replace(problem, dynamics=dynamics)
-        names = ("control_cost", "cost_terminal_weight", "value_weight", "handover_level")
-        for name in (*names, "energy_weight"):
-            if not getattr(s, name) >= 0.0:
-                raise ConfigError(f"mppi.{name} must be >= 0, got {getattr(s, name)}")
-        if s.sigma_decay <= 0.0:
-            raise ConfigError(f"mppi.sigma_decay must be positive, got {s.sigma_decay}")
         for name in ("error_limit", "region_limit"):
             limit = getattr(s, name)
             if len(limit) != problem.state_dim or not all(v > 0 for v in limit):

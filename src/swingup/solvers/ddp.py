@@ -380,13 +380,11 @@ def solve(
     s = settings
     H, n, m = problem.horizon, problem.state_dim, problem.control_dim
     reg0 = Regularization.init() if regularization is None else regularization
-    x0 = jnp.asarray(x0, dtype=float)
-    us_init = jnp.asarray(us_init, dtype=float)
-    if x0.shape != (n,):
-        raise ConfigError(f"DDP x0 must have shape ({n},), got {x0.shape}")
-    if us_init.shape != (H, m) and not (m == 1 and us_init.shape == (H,)):
-        raise ConfigError(f"DDP us_init must have shape ({H}, {m}), got {us_init.shape}")
-    us0 = problem.clip(us_init.reshape(H, m))
+    x0, us_init = problem.checked_plan(x0, us_init, "DDP", "us_init")
+    for name, value, shape in (("xs_init", xs_init, (H + 1, n)), ("K_init", K_init, (H, m, n))):
+        if value is not None and jnp.shape(value) != shape:
+            raise ConfigError(f"DDP {name} must have shape {shape}, got {jnp.shape(value)}")
+    us0 = problem.clip(us_init)
     if xs_init is None:
         xs0 = problem.rollout(x0, us0)
         cost0 = problem.total_cost(xs0, us0)

@@ -75,7 +75,7 @@ from jax import lax
 
 from swingup.errors import ConfigError
 from swingup.problem import Problem
-from swingup.pytree import checked_dataclass, concrete
+from swingup.pytree import checked_dataclass, concrete, positive_int
 from swingup.solvers import threefry
 from swingup.solvers.lqr_terminal import error_of, target_of
 from swingup.status import Status
@@ -115,15 +115,27 @@ class MPPISettings:
     region_limit: jax.Array | None = None
 
     def __post_init__(self) -> None:
-        if self.samples < 1 or self.iterations < 1 or self.rollout_chunk < 0:
+        for name in ("samples", "iterations"):
+            object.__setattr__(self, name, positive_int(getattr(self, name), f"MPPI {name}"))
+        chunk = self.rollout_chunk
+        if isinstance(chunk, bool) or not isinstance(chunk, int | np.integer) or chunk < 0:
             raise ConfigError(
-                "MPPI samples and iterations must be >= 1 and rollout_chunk >= 0 (0: chosen "
-                f"for the backend), got {self.samples}, {self.iterations}, {self.rollout_chunk}"
+                f"MPPI rollout_chunk must be an integer >= 0 (0: chosen for the backend), "
+                f"got {chunk!r}"
             )
-        for name in ("sigma", "temperature"):
+        rules = {
+            "sigma": (lambda v: v > 0, "positive"),
+            "temperature": (lambda v: v > 0, "positive"),
+            "sigma_decay": (lambda v: v > 0, "positive"),
+            "noise_smoothing": (lambda v: (v >= 0) & (v < 1), "in [0, 1)"),
+        }
+        for name in ("control_cost", "cost_terminal_weight", "value_weight"):
+            rules[name] = (lambda v: v >= 0, ">= 0")
+        rules["handover_level"] = rules["energy_weight"] = rules["control_cost"]
+        for name, (ok, rule) in rules.items():
             value = concrete(getattr(self, name))
-            if value is not None and not np.all(np.isfinite(value) & (value > 0)):
-                raise ConfigError(f"MPPI {name} must be positive, got {value.tolist()}")
+            if value is not None and not np.all(np.isfinite(value) & ok(value)):
+                raise ConfigError(f"MPPI {name} must be finite and {rule}, got {value.tolist()}")
 
 
 class MPPIResult(NamedTuple):
@@ -132,7 +144,8 @@ class MPPIResult(NamedTuple):
     xs: jax.Array  # (H+1, n) rollout of the updated nominal
     us: jax.Array  # (H, m) updated nominal controls
     cost: jax.Array  # () cost of the updated nominal (MPPI's terminal cost)
-    effective_samples: jax.Array  # () ESS of the last iteration, in [1, K]; NaN: no sampling
+    #: () ESS of the last iteration: in [1, K]; 0 when no sample was finite; NaN: no sampling
+    effective_samples: jax.Array
     min_sample_cost: jax.Array  # () lowest sampled cost S_k of the last iteration
     status: jax.Array  # () Status.CONVERGED when finite, Status.DIVERGED otherwise
     handover: jax.Array  # () True when the LQR hand-over produced the plan
@@ -577,6 +590,7 @@ def solve(
     With ``settings.dtype = "float32"`` the sampling, rollouts and weights run in single
     precision (problem and settings cast leaf by leaf); the result is returned in float64.
     """
+    x0, us = problem.checked_plan(x0, us, "MPPI")
     if settings.dtype == "float64":
         return _solve(problem, x0, us, key, settings)
     problem, work_settings, x0, us = in_work_precision(problem, settings, x0, us)
