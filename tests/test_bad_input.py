@@ -223,6 +223,8 @@ CASES = [
     ("controller", "cli", ["reproduce", "--controllers", ""], "no controllers given"),
     ("guess", "cli", ["plan", "--guesses", ""], "--guesses: no initial guess"),
     ("cost", "cli", ["run", "--set", "cost.R=-1"], "cost.R must be finite and >= 0, got -1.0"),
+    ("mppi dtype", "cli", ["run", "--set", "mppi.dtype=float16"], "mppi.dtype must be 'float64'"),
+    ("mppi dtype", "api", lambda: mppi.MPPISettings(dtype="f32"), "MPPI dtype must be 'float64'"),
     ("vary", "cli", ["sweep", "--vary", "cost.R=0.1,0.1"], "lists 0.1 more than once"),
     ("animation", "cli", ["run", "--animate", "{tmp}/a-file/run.gif"], "a-file' is not a folder"),
     ("animation", "cli", ["run", "--animate", "{tmp}/folder.gif"], "is a directory"),

@@ -22,6 +22,7 @@ from swingup.errors import ConfigError
 CONTROLLERS = ("ddp", "ilqr", "mppi")
 INTEGRATOR_NAMES = ("euler", "semi_implicit_euler", "rk4")
 PLANT_ENGINES = ("swingup", "mujoco", "mujoco-gym")
+MPPI_DTYPES = ("float64", "float32")
 HANGING = (0.0, 0.0, math.pi, 0.0, math.pi, 0.0)
 ESTIMABLE_PARAMETERS = ("m0", "m1", "m2", "L1", "L2", "g")
 
@@ -122,6 +123,8 @@ class MPPIConfig:
     controls up to rounding, faster only where the rollouts take ~1 ms, e.g. K = 4096 at
     H = 50).  It needs more than one block (K > ``rollout_chunk``, 256 on a CPU; else one
     thread runs), and the scanned loops (``simulate``, ``swingup sweep``) stay one program.
+    ``dtype`` "float32" samples, rolls out and weighs in single precision (faster; the
+    plan and the state stay float64).
     """
 
     samples: int = 100
@@ -146,6 +149,7 @@ class MPPIConfig:
     model_substeps: int = 0
     rollout_chunk: int = 0  # samples per block, 0: 256 on a CPU, all on a GPU (speed only)
     threads: int = 1  # host threads for the blocks in the real-time step (speed only)
+    dtype: str = "float64"  # of the samples and rollouts: "float64" or "float32"
 
 
 @dataclass
@@ -346,6 +350,8 @@ def validate(config: Config) -> Config:
         )
     if not -(2**63) <= config.seed < 2**63:
         raise ConfigError(f"seed must fit in 64 bits (|seed| < 2**63), got {config.seed}")
+    if config.mppi.dtype not in MPPI_DTYPES:
+        raise ConfigError(f"mppi.dtype must be 'float64' or 'float32', got {config.mppi.dtype!r}")
     if config.ddp.tensor not in ("in_sweep", "batched"):
         raise ConfigError(f"ddp.tensor must be 'in_sweep' or 'batched', got {config.ddp.tensor!r}")
     if config.ddp.warm_start not in ("shift", "random"):

@@ -10,7 +10,8 @@ The experiment (paper section III): DDP (full second order), iLQR (what the auth
 ran) and MPPI, from the three initial states of eq. (14) -- both rods at 45, 90 and 180
 degrees -- ``runs`` runs each, run r with the PRNG key ``jax.random.key(seed + r)``
 (MPPI's noise; DDP's random initial control sequence, the paper's Algorithm 1).  So run r
-from a state is exactly ``swingup run --controller C --x0 ... --seed <seed + r>``.
+from a state is exactly ``swingup run --preset P --controller C --x0 ... --seed <seed + r>``
+(P the reproduced preset, ``paper`` by default).
 
 - Runs: by default every run goes through ``sim.simulate_timed`` (one compiled controller
   step called from Python, each call timed after ``block_until_ready``, compile time kept

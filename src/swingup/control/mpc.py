@@ -38,8 +38,6 @@ from swingup.pytree import checked_dataclass, concrete
 from swingup.solvers import ddp, mppi
 from swingup.status import Status
 
-WARM_STARTS = ("shift", "random")
-
 
 class StepInfo(NamedTuple):
     """Diagnostics of one control step, the same fields for every controller."""

@@ -132,6 +132,7 @@ def build_controller(config: Config) -> DDPController | MPPIController:
             handover=s.handover,
             energy_shaping=s.energy_weight > 0.0,
             rollout_chunk=s.rollout_chunk,
+            dtype=s.dtype,
             sigma=s.sigma,
             temperature=s.temperature,
             noise_smoothing=s.noise_smoothing,

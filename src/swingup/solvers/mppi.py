@@ -117,6 +117,8 @@ class MPPISettings:
     def __post_init__(self) -> None:
         for name in ("samples", "iterations"):
             object.__setattr__(self, name, positive_int(getattr(self, name), f"MPPI {name}"))
+        if self.dtype not in ("float64", "float32"):
+            raise ConfigError(f"MPPI dtype must be 'float64' or 'float32', got {self.dtype!r}")
         chunk = self.rollout_chunk
         if isinstance(chunk, bool) or not isinstance(chunk, int | np.integer) or chunk < 0:
             raise ConfigError(
@@ -570,8 +572,6 @@ def in_work_precision(problem: Problem, settings: MPPISettings, x0: jax.Array, u
     leaf by leaf for float32 (constant leaves stay constants, ``_cast_floats``)."""
     if settings.dtype == "float64":
         return problem, settings, x0, us
-    if settings.dtype != "float32":
-        raise ConfigError(f"MPPI dtype must be 'float32' or 'float64', got {settings.dtype!r}")
     work = jnp.float32
     return (
         _cast_floats(problem, work, constants=True),
