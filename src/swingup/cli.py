@@ -123,6 +123,12 @@ app = typer.Typer(
 )
 
 
+def _flag(*names: str, **settings: Any) -> Any:
+    """``typer.Option`` for an on/off flag: no ``<bool>`` after it in the help, which reads
+    as if the flag took a value."""
+    return typer.Option(*names, metavar="", **settings)
+
+
 def _version(value: bool) -> None:
     if value:
         from swingup import __version__
@@ -136,7 +142,7 @@ def _main(
     ctx: typer.Context,
     version: Annotated[
         bool,
-        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+        _flag("--version", callback=_version, is_eager=True, help="Print the version."),
     ] = False,
 ) -> None:
     """Swing up a double pendulum on a cart with DDP, iLQR or MPPI (JAX)."""
@@ -700,14 +706,14 @@ def reproduce(
     runs: Annotated[int, typer.Option("--runs", "-r", help="Runs per controller and start.")] = 10,
     steps: StepsOpt = None,
     typo: Annotated[
-        bool, typer.Option("--typo", help="Use the paper's printed (wrong) gravity term.")
+        bool, _flag("--typo", help="Use the paper's printed (wrong) gravity term.")
     ] = False,
     controllers: Annotated[
         str, typer.Option("--controllers", help="Comma-separated, from ddp,ilqr,mppi.")
     ] = "ddp,ilqr,mppi",
     batched: Annotated[
         bool,
-        typer.Option(
+        _flag(
             "--batched",
             help="Simulate all runs of a controller in one vmap-ed call (pays off on many "
             "cores or an accelerator; on a 2-core CPU the default, every run timed, is faster).",
@@ -729,7 +735,7 @@ def reproduce(
     config: ConfigOpt = None,
     set_: SetOpt = None,
     animations: Annotated[
-        bool, typer.Option("--animations/--no-animations", help="Write the GIFs.")
+        bool, _flag("--animations/--no-animations", help="Write the GIFs.")
     ] = True,
     out: Annotated[
         Path | None,
@@ -788,7 +794,7 @@ def _print_reproduce_summary(out_dir: Path, raw) -> None:
 def plot(
     folder: Annotated[Path, typer.Argument(help="A folder written by `swingup reproduce`.")],
     animations: Annotated[
-        bool, typer.Option("--animations/--no-animations", help="Write the GIFs.")
+        bool, _flag("--animations/--no-animations", help="Write the GIFs.")
     ] = True,
 ) -> None:
     """Rebuild a reproduce folder's tables, figures, GIFs and report.md.
@@ -992,7 +998,7 @@ def plan(
         typer.Option("--guesses", help="Initial guesses to try: any of zeros,random,mpc."),
     ] = "zeros,random,mpc",
     polish: Annotated[
-        bool, typer.Option("--polish/--no-polish", help="Refine the best plan with full DDP.")
+        bool, _flag("--polish/--no-polish", help="Refine the best plan with full DDP.")
     ] = False,
     max_iterations: Annotated[
         int, typer.Option("--max-iterations", help="iLQR iteration cap per guess.")
@@ -1150,7 +1156,7 @@ def config_to_toml(config: Config) -> str:
 def bench(
     quick: Annotated[
         bool,
-        typer.Option("--quick", help="Fewer cases (H = 10 and MPPI K = 1024), fewer calls."),
+        _flag("--quick", help="Fewer cases (H = 10 and MPPI K = 1024), fewer calls."),
     ] = False,
     steps: Annotated[
         int,
@@ -1162,9 +1168,7 @@ def bench(
     ] = 200,
     compare: Annotated[
         bool,
-        typer.Option(
-            "--compare", help="Also time crocoddyl and pytorch_mppi (pip install '.\\[bench]')."
-        ),
+        _flag("--compare", help="Also time crocoddyl and pytorch_mppi (pip install '.\\[bench]')."),
     ] = False,
     json_out: Annotated[
         Path | None, typer.Option("--json", help="Also write the figures to this JSON file.")

@@ -132,8 +132,8 @@ def gymnasium() -> Config:
     and the rail, a joint limit at +-1 m.  The actuator (gear 500, ctrl in [-1, 1]) gives
     |u| <= 500 N; a cart wall cost beyond 0.7 m keeps the cart off the rail's ends.  iLQR
     is the controller: from hanging it swings up by step 70 and holds, with the cart back
-    near 0 (DDP holds too, from step 171, its cart 0.57 m out; session 22; MPPI with the ``default`` sampling, sized for a
-    1.2 kg pendulum, does not swing this 19 kg one up).
+    near 0 (DDP holds too, from step 171, its cart 0.57 m out, in session 22; MPPI with the
+    ``default`` sampling, sized for a 1.2 kg pendulum, does not swing this 19 kg one up).
     """
     config = default()
     config.preset = "gymnasium"
