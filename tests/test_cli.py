@@ -353,3 +353,17 @@ def test_bench_compare_prints_ratios_with_their_rounds(capsys):
     _print_comparison(compare)
     out = capsys.readouterr().out
     assert "pinocchio's ABA" in out and "K4096-H50" in out
+
+
+@pytest.mark.parametrize(
+    "command", [[], ["run"], ["reproduce"], ["sweep"], ["plan"], ["presets"], ["show-config"]]
+)
+def test_help_lists_flags_without_a_bool_placeholder(command):
+    """On/off flags (--help, --quick, --animations/--no-animations ...) take no value, so
+    the help shows none; options that do take one keep theirs."""
+    res = CliRunner().invoke(app, [*command, "--help"])
+    assert res.exit_code == 0, res.output
+    assert "<bool>" not in res.output
+    assert "--help" in res.output
+    if command == ["run"]:
+        assert "<int>" in res.output  # --steps

@@ -246,3 +246,17 @@ def test_a_folder_that_stored_vary_values_as_strings_still_resumes():
     assert _without_speed_settings(old) == _without_speed_settings(spec.to_dict())
     old["factors"]["ddp.max_iterations"] = ["3", "6"]
     assert _without_speed_settings(old) != _without_speed_settings(spec.to_dict())
+
+
+def test_a_folder_started_before_a_config_key_existed_still_resumes():
+    """A spec.json written before a key existed (session 22's nominal sweep has no
+    mppi.dtype) ran with the key's default: the same sweep.  A base that names another
+    value is another sweep."""
+    from swingup.sweep import _without_speed_settings
+
+    spec = _spec(factors={"mismatch": [0.0]})
+    old = spec.to_dict()
+    del old["base"]["mppi"]["dtype"], old["base"]["mppi"]["threads"]
+    assert _without_speed_settings(old) == _without_speed_settings(spec.to_dict())
+    old["base"]["mppi"]["dtype"] = "float32"
+    assert _without_speed_settings(old) != _without_speed_settings(spec.to_dict())

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from typer.core import TyperGroup
+from typer.core import TyperCommand, TyperGroup
 
 from swingup.config import CONTROLLERS, Config, apply_overrides, load_toml, parse_assignment
 from swingup.config import validate as validate_config
@@ -63,8 +63,26 @@ PRESET_SUMMARIES = {
 }
 
 
+def _no_bool_metavar(option: Any) -> Any:
+    """``option`` (a flag) shown in the help without ``<bool>`` after it, which reads as if
+    the flag took a value (Typer 0.2x prints every option's type)."""
+    if option is not None:
+        option.metavar = ""
+    return option
+
+
+class _Command(TyperCommand):
+    """A command whose ``--help`` is listed like the other flags (``_flag``)."""
+
+    def get_help_option(self, ctx):
+        return _no_bool_metavar(super().get_help_option(ctx))
+
+
 class _OneLineErrors(TyperGroup):
     """Report command-line usage errors as one ``error: ...`` line (exit 2), not a box."""
+
+    def get_help_option(self, ctx):
+        return _no_bool_metavar(super().get_help_option(ctx))
 
     def __call__(self, *args, **kwargs):
         """The console entry point (``swingup``; tests call ``main``).  After Ctrl-C the
@@ -124,8 +142,7 @@ app = typer.Typer(
 
 
 def _flag(*names: str, **settings: Any) -> Any:
-    """``typer.Option`` for an on/off flag: no ``<bool>`` after it in the help, which reads
-    as if the flag took a value."""
+    """``typer.Option`` for an on/off flag, listed without ``<bool>`` (``_no_bool_metavar``)."""
     return typer.Option(*names, metavar="", **settings)
 
 
@@ -612,7 +629,7 @@ def _print_comparison(compare: dict) -> None:
 # --- commands ------------------------------------------------------------------------------
 
 
-@app.command()
+@app.command(cls=_Command)
 def run(
     preset: PresetOpt = None,
     controller: ControllerOpt = None,
@@ -697,7 +714,7 @@ def _int_list(text: str, name: str) -> tuple[int, ...]:
         ) from None
 
 
-@app.command()
+@app.command(cls=_Command)
 def reproduce(
     preset: Annotated[
         str | None,
@@ -790,7 +807,7 @@ def _print_reproduce_summary(out_dir: Path, raw) -> None:
     _print_table("The paper's claims", claims)
 
 
-@app.command()
+@app.command(cls=_Command)
 def plot(
     folder: Annotated[Path, typer.Argument(help="A folder written by `swingup reproduce`.")],
     animations: Annotated[
@@ -825,7 +842,7 @@ def _dotted(tree: dict, key: str):
     return tree
 
 
-@app.command()
+@app.command(cls=_Command)
 def sweep(
     preset: PresetOpt = None,
     controller: Annotated[
@@ -972,7 +989,7 @@ def sweep(
         typer.echo(f"results: {out_dir}")
 
 
-@app.command()
+@app.command(cls=_Command)
 def plan(
     preset: PresetOpt = None,
     x0: X0Opt = None,
@@ -1074,7 +1091,7 @@ def _dump(config: Config, fmt: str) -> str:
     raise ConfigError(f"unknown format {fmt!r}; choose toml or json")
 
 
-@app.command()
+@app.command(cls=_Command)
 def presets(
     name: Annotated[str | None, typer.Argument(help="Print this preset's full config.")] = None,
     fmt: FormatOpt = "toml",
@@ -1091,7 +1108,7 @@ def presets(
         typer.echo(_dump(get_preset(name), fmt))
 
 
-@app.command("show-config")
+@app.command("show-config", cls=_Command)
 def show_config(
     preset: PresetOpt = None,
     controller: ControllerOpt = None,
@@ -1152,7 +1169,7 @@ def config_to_toml(config: Config) -> str:
     return "\n".join(lines) + "\n"
 
 
-@app.command()
+@app.command(cls=_Command)
 def bench(
     quick: Annotated[
         bool,

@@ -376,24 +376,28 @@ def factor_values(base: Config, key: str, values: list[Any]) -> list[Any]:
 
 #: Settings of the base config that change the speed only (up to rounding), ignored when
 #: a sweep folder is resumed: MPPI's block size (its default became 0, "chosen for the
-#: backend", in session 12; folders started before hold 256).
-SPEED_ONLY = (("mppi", "rollout_chunk"),)
+#: backend", in session 12; folders started before hold 256) and its host threads (which
+#: a sweep's scanned episodes never use).
+SPEED_ONLY = (("mppi", "rollout_chunk"), ("mppi", "threads"))
 
 
 def _without_speed_settings(spec: dict) -> dict:
-    """A spec dict (``SweepSpec.to_dict``), as it reads back from JSON, without the
-    ``SPEED_ONLY`` settings, and with the values of config-key factors in the key's type
-    (folders started before session 21 hold ``--vary``'s values as strings)."""
+    """A spec dict (``SweepSpec.to_dict``), as it reads back from JSON, with every config
+    key its base leaves out at its default (a folder started before a key existed ran with
+    that default), without the ``SPEED_ONLY`` settings, and with the values of config-key
+    factors in the key's type (folders started before session 21 hold ``--vary``'s values
+    as strings)."""
     spec = json.loads(json.dumps(spec))
-    for section, key in SPEED_ONLY:
-        spec.get("base", {}).get(section, {}).pop(key, None)
     try:
         base = apply_overrides(Config(), spec.get("base", {}))
+        spec["base"] = json.loads(json.dumps(base.to_dict()))
         for name, values in spec.get("factors", {}).items():
             if name not in FACTOR_KEYS and name != "mismatch":
                 spec["factors"][name] = factor_values(base, name, values)
     except (ConfigError, AttributeError, TypeError):
         pass  # a spec this version cannot read: compared as it is
+    for section, key in SPEED_ONLY:
+        spec.get("base", {}).get(section, {}).pop(key, None)
     return spec
 
 
