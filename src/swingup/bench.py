@@ -47,28 +47,27 @@ from swingup.experiments import build_controller, build_plant, get_preset
 from swingup.sim import simulate, simulate_many, simulate_timed
 from swingup.solvers import ddp, mppi
 
+F32 = {"mppi.dtype": "float32"}
 CASES = {
-    # name: (preset, overrides, MPPI dtype)
-    "ilqr-paper-H10": ("paper", {"controller": "ilqr"}, None),
-    "ddp-paper-H10": ("paper", {"controller": "ddp"}, None),
-    "mppi-paper-K100-H10": ("paper", {"controller": "mppi"}, None),
-    "mppi-paper-K100-H10-f32": ("paper", {"controller": "mppi"}, "float32"),
-    "ilqr-H50": ("paper", {"controller": "ilqr", "horizon": 50}, None),
+    # name: (preset, overrides)
+    "ilqr-paper-H10": ("paper", {"controller": "ilqr"}),
+    "ddp-paper-H10": ("paper", {"controller": "ddp"}),
+    "mppi-paper-K100-H10": ("paper", {"controller": "mppi"}),
+    "mppi-paper-K100-H10-f32": ("paper", {"controller": "mppi", **F32}),
+    "ilqr-H50": ("paper", {"controller": "ilqr", "horizon": 50}),
     # what `swingup run` runs: H = 40, RK4 x 2, |u| <= 30 N, full DDP's batched tensor
-    "ddp-default": ("default", {"controller": "ddp"}, None),
-    "ilqr-default": ("default", {"controller": "ilqr"}, None),
-    "ddp-H50": ("paper", {"controller": "ddp", "horizon": 50}, None),
+    "ddp-default": ("default", {"controller": "ddp"}),
+    "ilqr-default": ("default", {"controller": "ilqr"}),
+    "ddp-H50": ("paper", {"controller": "ddp", "horizon": 50}),
     # H = 50 MPPI at 10 ms steps, the paper's 0.5 s horizon: at 50 ms its closed loop from
     # hanging runs away to NaN states (step 94), and the timings would be of NaN arithmetic.
     "mppi-K1024-H50-f32": (
         "paper",
-        {"controller": "mppi", "mppi.samples": 1024, "mppi.horizon": 50, "dt": 0.01},
-        "float32",
+        {"controller": "mppi", "mppi.samples": 1024, "mppi.horizon": 50, "dt": 0.01, **F32},
     ),
     "mppi-K4096-H50-f32": (
         "paper",
-        {"controller": "mppi", "mppi.samples": 4096, "mppi.horizon": 50, "dt": 0.01},
-        "float32",
+        {"controller": "mppi", "mppi.samples": 4096, "mppi.horizon": 50, "dt": 0.01, **F32},
     ),
     # the same with the samples on two host threads (swingup.control.threaded)
     "mppi-K1024-H50-f32-2threads": (
@@ -79,8 +78,8 @@ CASES = {
             "mppi.horizon": 50,
             "dt": 0.01,
             "mppi.threads": 2,
+            **F32,
         },
-        "float32",
     ),
     "mppi-K4096-H50-f32-2threads": (
         "paper",
@@ -90,8 +89,8 @@ CASES = {
             "mppi.horizon": 50,
             "dt": 0.01,
             "mppi.threads": 2,
+            **F32,
         },
-        "float32",
     ),
 }
 QUICK = ("ilqr-paper-H10", "ddp-paper-H10", "mppi-paper-K100-H10", "mppi-K1024-H50-f32")
@@ -99,19 +98,14 @@ BATCHED = ("ilqr-paper-H10", "mppi-paper-K100-H10-f32")
 
 
 def _config(name: str, steps: int):
-    preset, overrides, _ = CASES[name]
+    preset, overrides = CASES[name]
     return apply_overrides(get_preset(preset), {**overrides, "steps": steps})
 
 
 def case_controller(name: str, steps: int = 200):
-    """(config, controller, plant) of a case; MPPI cases get the case's dtype."""
+    """(config, controller, plant) of a case."""
     config = _config(name, steps)
-    controller = build_controller(config)
-    dtype = CASES[name][2]
-    if dtype is not None:
-        settings = dataclasses.replace(controller.settings, dtype=dtype)
-        controller = dataclasses.replace(controller, settings=settings)
-    return config, controller, build_plant(config)
+    return config, build_controller(config), build_plant(config)
 
 
 def median_ms(fn, *args, calls: int = 200) -> float:
