@@ -108,7 +108,10 @@ def _rk4_stage_loop(system, x, u, dt):
         k = derivative(system, x + nodes[i] * dt * carry[0], u)
         return jnp.stack([k, carry[1] + weights[i] * k])
 
-    carry = jax.lax.fori_loop(0, 4, stage, jnp.zeros((2, *x.shape), dtype))
+    # zeros that carry x's batching and tangent (a select XLA folds away): JAX's loop
+    # transformations then find the carry's type in one pass over the body, not two
+    zeros = jnp.where(False, jnp.stack([x, x]), 0.0).astype(dtype)
+    carry = jax.lax.fori_loop(0, 4, stage, zeros)
     return x + dt / 6.0 * carry[1]
 
 
