@@ -19,9 +19,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.bench import median_ms
-from swingup.config import apply_overrides
-from swingup.experiments import build_controller, build_problem, get_preset
+from swingup.app import build_controller, build_problem, get_preset
+from swingup.app.bench import median_ms
+from swingup.app.config import apply_overrides
 from swingup.solvers import ddp, mppi
 
 FULL = dict(samples=16384, horizon=100, episodes=4096, ddp_horizon=50, calls=50)

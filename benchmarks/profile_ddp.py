@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.experiments import build_problem, get_preset
+from swingup.app import build_problem, get_preset
 from swingup.solvers import ddp
 
 
@@ -47,7 +47,7 @@ def main():
         d1,
     )
     timed("backward pass, full DDP", lambda d: ddp.backward_pass(problem, xs, us, d, reg, True), d2)
-    timed("forward pass", lambda p: ddp._forward(p, x0, xs, us, us, gains, 0.5), problem)
+    timed("forward pass", lambda p: ddp.forward_pass(p, x0, xs, us, us, gains, 0.5), problem)
     for second_order in (False, True):
         name = "ddp" if second_order else "ilqr"
         for iterations in (1, 2, 5):

@@ -3,7 +3,7 @@
     python benchmarks/swingup_success.py [ilqr ddp mppi]
 
 Starts: the three paper states and the first 29 random starts of ``swingup sweep --seed 1``
-(``swingup.sweep.draw_episode``: cart ±0.5 m, angles uniform in [-pi, pi], rates ±2
+(``swingup.app.sweep.draw_episode``: cart ±0.5 m, angles uniform in [-pi, pi], rates ±2
 rad/s, cart at rest); one episode each, 200 steps, PRNG key split from
 ``jax.random.key(0)``, all episodes of a controller batched under ``vmap``.  Success: the
 goal error (< 0.2) is reached and held to the end and the cart ends with |p| < 0.05 m.
@@ -17,11 +17,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.config import apply_overrides
-from swingup.experiments import build_controller, build_plant, get_preset
+from swingup.app import build_controller, build_plant, get_preset
+from swingup.app.config import apply_overrides
+from swingup.app.sweep import SweepSpec, draw_episode
 from swingup.metrics import episode_metrics
 from swingup.sim import simulate
-from swingup.sweep import SweepSpec, draw_episode
 
 
 def starts(random: int = 29) -> np.ndarray:

@@ -16,8 +16,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.config import apply_overrides
-from swingup.experiments import build_controller, build_model, get_preset
+from swingup.app import build_controller, build_model, get_preset
+from swingup.app.config import apply_overrides
 from swingup.metrics import GOAL_THRESHOLD, goal_error
 from swingup.sim import simulate
 from swingup.systems import Discretization

@@ -10,9 +10,9 @@ import os
 
 import matplotlib.pyplot as plt
 
-from swingup.config import apply_overrides
-from swingup.experiments import get_preset
-from swingup.runner import run
+from swingup.app import get_preset
+from swingup.app.config import apply_overrides
+from swingup.app.runner import run
 
 QUICK = os.environ.get("SWINGUP_EXAMPLE_QUICK") == "1"
 overrides = {"steps": 10, "horizon": 10, "mppi.samples": 32} if QUICK else {}

@@ -1,7 +1,7 @@
 # %% [markdown]
 # # Plan, then track
 #
-# 1. Plan one open-loop 4 s swing-up with `swingup.planning.plan` (the `bogdanov` preset:
+# 1. Plan one open-loop 4 s swing-up with `swingup.app.planning.plan` (the `bogdanov` preset:
 #    the heavier pendulum, one RK4 step of 50 ms as the model).
 # 2. Replay it on an accurate plant (RK4 with 20 substeps): open loop, the small model
 #    error grows on the unstable pendulum and the swing-up misses.
@@ -15,10 +15,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.config import apply_overrides
-from swingup.experiments import build_model, build_problem, get_preset
+from swingup.app import build_model, build_problem, get_preset
+from swingup.app.config import apply_overrides
+from swingup.app.planning import plan
 from swingup.metrics import goal_error
-from swingup.planning import plan
 from swingup.solvers import ddp
 from swingup.solvers.lqr import lqr_gains
 from swingup.systems import Discretization

@@ -12,9 +12,9 @@
 # %%
 import os
 
-from swingup.config import apply_overrides
-from swingup.experiments import build_model, get_preset
-from swingup.runner import run
+from swingup.app import build_model, get_preset
+from swingup.app.config import apply_overrides
+from swingup.app.runner import run
 
 QUICK = os.environ.get("SWINGUP_EXAMPLE_QUICK") == "1"
 
@@ -38,7 +38,7 @@ fig.savefig("quickstart_states.png", dpi=100)
 # An animation (GIF through Pillow; `.mp4` works too with `imageio-ffmpeg`):
 
 # %%
-from swingup.animation import write_animation  # noqa: E402
+from swingup.app.animation import write_animation  # noqa: E402
 
 trajectory = result.trajectory
 write_animation(

@@ -9,7 +9,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 
-from swingup.drawing import PendulumArtist, render_rgb, rod_points
+from swingup.app.drawing import PendulumArtist, render_rgb, rod_points
 from swingup.systems import CartDoublePendulum
 
 MODEL = CartDoublePendulum()
@@ -97,7 +97,7 @@ def _swing(steps: int = 40):
 def test_gif_plays_in_real_time_and_ends_on_the_last_state(tmp_path):
     from PIL import Image
 
-    from swingup.animation import write_animation
+    from swingup.app.animation import write_animation
 
     states, controls = _swing()
     path = write_animation(tmp_path / "a.gif", MODEL, states, controls, 0.05, size=(200, 150))
@@ -115,7 +115,7 @@ def test_gif_plays_in_real_time_and_ends_on_the_last_state(tmp_path):
 def test_mp4_through_imageio_ffmpeg(tmp_path):
     import imageio_ffmpeg
 
-    from swingup.animation import write_animation
+    from swingup.app.animation import write_animation
 
     states, controls = _swing(20)
     path = write_animation(tmp_path / "a.mp4", MODEL, states, controls, 0.05)
@@ -127,7 +127,7 @@ def test_mp4_through_imageio_ffmpeg(tmp_path):
 
 
 def test_unknown_animation_format_is_a_config_error(tmp_path):
-    from swingup.animation import write_animation
+    from swingup.app.animation import write_animation
     from swingup.errors import ConfigError
 
     states, controls = _swing(4)

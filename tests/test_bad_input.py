@@ -18,17 +18,17 @@ import pytest
 from typer.testing import CliRunner
 
 from swingup import CartDoublePendulum, ConfigError, Discretization
-from swingup.cli import app
-from swingup.config import apply_overrides, load_toml, validate
+from swingup.app import build_controller, build_plant, build_problem, get_preset
+from swingup.app.cli import app
+from swingup.app.config import apply_overrides, load_toml, validate
+from swingup.app.planning import plan
+from swingup.app.sweep import SweepSpec, run_sweep
 from swingup.control import DDPController, KalmanObserved, MPPIController
 from swingup.costs import TrackingCost
-from swingup.experiments import build_controller, build_plant, build_problem, get_preset
-from swingup.planning import plan
 from swingup.plant import Plant
 from swingup.problem import Problem
 from swingup.sim import simulate, simulate_many
 from swingup.solvers import ddp, mppi
-from swingup.sweep import SweepSpec, run_sweep
 
 TOML_TEXT = {
     "wrong shape": "[plant]\nmeasurement_noise = [0.1, 0.1]\n",
@@ -330,7 +330,7 @@ def test_bad_input_gets_one_line_and_no_files(case, tmp_path):
 def test_ctrl_c_during_a_sweep_exits_130_and_writes_no_summary(tmp_path, monkeypatch):
     """The first chunk finishes, the second is interrupted: its chunk file and every
     file of a complete sweep are absent, the finished chunk is kept for a resume."""
-    import swingup.sweep
+    import swingup.app.sweep
 
     calls = []
 
@@ -338,9 +338,9 @@ def test_ctrl_c_during_a_sweep_exits_130_and_writes_no_summary(tmp_path, monkeyp
         calls.append(task)
         if len(calls) > 1:
             raise KeyboardInterrupt
-        swingup.sweep._write_csv(swingup.sweep.Path(task.path), [{"cell": 0, "episode": 0}])
+        swingup.app.sweep._write_csv(swingup.app.sweep.Path(task.path), [{"cell": 0, "episode": 0}])
 
-    monkeypatch.setattr(swingup.sweep, "run_chunk", chunk)
+    monkeypatch.setattr(swingup.app.sweep, "run_chunk", chunk)
     out = tmp_path / "sweep"
     res = CliRunner().invoke(app, ["sweep", "--episodes", "4", "--chunk-size", "2", "-o", out])
     assert res.exit_code == 130
@@ -363,7 +363,7 @@ def test_bench_checks_its_json_path_before_benchmarking(tmp_path):
 
 
 def test_a_run_that_diverged_or_fell_back_says_so():
-    from swingup.cli import run_warnings
+    from swingup.app.cli import run_warnings
 
     calm = {"steps": 100, "fallback_steps": 3, "first_nonfinite_state_step": None}
     assert run_warnings(calm) == []
@@ -375,7 +375,7 @@ def test_a_run_that_diverged_or_fell_back_says_so():
 
 
 def test_a_run_that_ran_away_to_huge_finite_states_says_so():
-    from swingup.cli import run_warnings, summary_rows
+    from swingup.app.cli import run_warnings, summary_rows
 
     metrics = {"steps": 10, "fallback_steps": 0, "first_nonfinite_state_step": None,
                "max_abs_position_or_rate": 1.5e39, "final_cart_position": -1.5e39}  # fmt: skip
@@ -406,7 +406,7 @@ def test_an_output_folder_that_cannot_be_looked_at_is_one_line(tmp_path, monkeyp
     """Path.exists raises PermissionError under a folder the user cannot enter."""
     import pathlib
 
-    from swingup.runner import prepare_output_dir
+    from swingup.app.runner import prepare_output_dir
 
     def denied(self):
         raise PermissionError(13, "Permission denied")

@@ -16,9 +16,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from swingup import bench
-from swingup.config import apply_overrides
-from swingup.experiments import build_controller, get_preset
+from swingup.app import bench, build_controller, get_preset
+from swingup.app.config import apply_overrides
 from swingup.solvers import ddp, mppi
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -129,7 +128,7 @@ needs_torch = pytest.mark.skipif(
 
 @needs_pinocchio
 def test_accelerations_match_pinocchio_aba():
-    from swingup.bench_compare import check_dynamics
+    from benchmarks.compare import check_dynamics
     from swingup.systems import CartDoublePendulum
 
     rng = np.random.default_rng(0)
@@ -146,7 +145,7 @@ def test_crocoddyl_solves_the_same_problem():
     (both on swingup's closed-loop states) runs and agrees step by step."""
     import crocoddyl
 
-    from swingup import bench_compare as bc
+    from benchmarks import compare as bc
 
     x0 = np.asarray(bc.X0)
     problem = bc.crocoddyl_problem(10, bc.to_relative(x0))
@@ -188,7 +187,7 @@ def test_crocoddyl_solves_the_same_problem():
 def test_torch_model_matches_ours_and_pytorch_mppi_runs():
     import torch
 
-    from swingup import bench_compare as bc
+    from benchmarks import compare as bc
 
     rng = np.random.default_rng(1)
     x = rng.uniform(-2.0, 2.0, (50, 6))

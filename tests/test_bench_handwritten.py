@@ -1,4 +1,4 @@
-"""The hand-written Numba iLQR of the comparison (``swingup.bench_handwritten``): its model
+"""The hand-written Numba iLQR of the comparison (``benchmarks.handwritten``): its model
 step, analytic Jacobians and cost equal swingup's, and in MPC it returns swingup's iLQR
 controls and iteration counts from the same states and initial plan."""
 
@@ -11,8 +11,8 @@ import pytest
 
 pytest.importorskip("numba", reason="needs Numba (the [test] or [bench] extra)")
 
-from swingup import bench_compare as bc  # noqa: E402
-from swingup import bench_handwritten as hw  # noqa: E402
+from benchmarks import compare as bc  # noqa: E402
+from benchmarks import handwritten as hw  # noqa: E402
 from swingup.control import DDPController  # noqa: E402
 from swingup.solvers.ddp import DDPSettings  # noqa: E402
 
@@ -76,8 +76,8 @@ def test_mppi_update_matches_swingups_for_the_same_noise():
     """Given the same perturbations, the Numba MPPI step makes swingup's update
     (``mppi.update``, float64) and returns its first control, the plan shifted.  (A
     temperature far above the paper's 0.1 spreads the weight over many samples.)"""
-    from swingup.config import apply_overrides
-    from swingup.experiments import build_problem, get_preset
+    from swingup.app import build_problem, get_preset
+    from swingup.app.config import apply_overrides
     from swingup.solvers import mppi
 
     K, H = 200, 50

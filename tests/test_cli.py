@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from swingup.cli import app
-from swingup.config import Config, apply_overrides
-from swingup.experiments.presets import PRESETS, get_preset
-from swingup.runner import RUN_FILES
+from swingup.app.cli import app
+from swingup.app.config import Config, apply_overrides
+from swingup.app.presets import PRESETS, get_preset
+from swingup.app.runner import RUN_FILES
 
 TINY = ["--preset", "paper", "--controller", "ilqr", "--steps", "5", "--horizon", "5"]
 
@@ -106,7 +106,7 @@ def test_precedence_preset_toml_set_flags(cli, tmp_path):
 
 
 def test_reproduce_puts_a_partial_config_file_on_the_paper_preset(cli, tmp_path, monkeypatch):
-    from swingup import reproduce as rep
+    from swingup.app import reproduce as rep
 
     seen = {}
 
@@ -218,12 +218,12 @@ def test_bad_input_is_one_line_and_exit_2(cli, tmp_path, case):
 
 
 def test_a_failed_run_leaves_no_folders_behind(cli, tmp_path, monkeypatch):
-    import swingup.runner
+    import swingup.app.runner
 
     def fail(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(swingup.runner, "run", fail)
+    monkeypatch.setattr(swingup.app.runner, "run", fail)
     res = cli("run", *TINY, "--out", tmp_path / "new" / "deeper" / "run")
     assert res.exit_code == 130, res.output
     assert list(tmp_path.iterdir()) == []
@@ -238,12 +238,12 @@ def test_a_failed_run_leaves_no_folders_behind(cli, tmp_path, monkeypatch):
 
 def test_show_config_does_not_build_a_mujoco_plant(cli, monkeypatch):
     """Printing the gymnasium preset needs no MuJoCo extra: its plant is not built."""
-    import swingup.experiments.build
+    import swingup.app.build
 
     def no_plant(config):
         raise AssertionError("show-config built the plant")
 
-    monkeypatch.setattr(swingup.experiments.build, "build_plant", no_plant)
+    monkeypatch.setattr(swingup.app.build, "build_plant", no_plant)
     assert _show(cli, "--preset", "gymnasium")["plant"]["engine"] == "mujoco-gym"
 
 
@@ -271,12 +271,12 @@ def test_other_commands_report_bad_input_in_one_line(cli, tmp_path, args, needle
 
 
 def test_ctrl_c_exits_130_without_results(cli, tmp_path, monkeypatch):
-    import swingup.runner
+    import swingup.app.runner
 
     def interrupted(config, progress=None):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(swingup.runner, "run", interrupted)
+    monkeypatch.setattr(swingup.app.runner, "run", interrupted)
     out = tmp_path / "run"
     res = cli("run", *TINY, "--out", out)
     assert res.exit_code == 130
@@ -290,8 +290,8 @@ def test_the_console_entry_point_ends_at_once_after_ctrl_c(tmp_path, monkeypatch
     Ctrl-C: the interpreter's and XLA's teardown could crash after an interrupted compile."""
     import os
 
-    import swingup.runner
-    from swingup.cli import app
+    import swingup.app.runner
+    from swingup.app.cli import app
 
     def interrupted(config, progress=None):
         raise KeyboardInterrupt
@@ -305,7 +305,7 @@ def test_the_console_entry_point_ends_at_once_after_ctrl_c(tmp_path, monkeypatch
         codes.append(code)
         raise Exited
 
-    monkeypatch.setattr(swingup.runner, "run", interrupted)
+    monkeypatch.setattr(swingup.app.runner, "run", interrupted)
     monkeypatch.setattr(os, "_exit", fake_exit)
     with pytest.raises(Exited):
         app(["run", *TINY, "--out", str(tmp_path / "run")], prog_name="swingup")
@@ -317,7 +317,7 @@ def test_the_console_entry_point_ends_at_once_after_ctrl_c(tmp_path, monkeypatch
 
 def test_tables_print_brackets_literally(capsys):
     """Table cells are plain text: units in brackets are not taken for rich markup."""
-    from swingup.cli import _print_table
+    from swingup.app.cli import _print_table
 
     _print_table("title [x]", [("pieces [ms]", "sampling [ms] 0.1")])
     out = capsys.readouterr().out
@@ -329,7 +329,7 @@ def test_bench_compare_prints_ratios_with_their_rounds(capsys):
     import json
     from pathlib import Path
 
-    from swingup.cli import _comparison_rows, _print_comparison
+    from swingup.app.cli import _comparison_rows, _print_comparison
 
     bench = Path(__file__).resolve().parents[1] / "benchmarks" / "bench.json"
     compare = json.loads(bench.read_text())["compare"]

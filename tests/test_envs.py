@@ -13,9 +13,9 @@ gym = pytest.importorskip("gymnasium")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
 from swingup import ConfigError  # noqa: E402
-from swingup.config import apply_overrides  # noqa: E402
-from swingup.envs import ENV_ID, CartDoublePendulumEnv, ControllerPolicy  # noqa: E402
-from swingup.experiments import build_controller, get_preset  # noqa: E402
+from swingup.app import build_controller, get_preset  # noqa: E402
+from swingup.app.config import apply_overrides  # noqa: E402
+from swingup.app.envs import ENV_ID, CartDoublePendulumEnv, ControllerPolicy  # noqa: E402
 from swingup.metrics import goal_error  # noqa: E402
 
 HANGING = np.array([0.0, 0.0, np.pi, 0.0, np.pi, 0.0])

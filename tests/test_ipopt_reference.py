@@ -10,7 +10,7 @@ from conftest import HANGING
 
 pytest.importorskip("casadi")
 
-from swingup.reference.ipopt import (  # noqa: E402
+from benchmarks.ipopt_reference import (  # noqa: E402
     BOGDANOV,
     best_ipopt_plan,
     interpolated_states,
@@ -161,7 +161,7 @@ def test_interpolated_states_guess():
 
 def test_missing_casadi_message(monkeypatch):
     monkeypatch.setitem(sys.modules, "casadi", None)  # makes `import casadi` fail
-    from swingup.reference import ipopt
+    from benchmarks import ipopt_reference as ipopt
 
     monkeypatch.setattr(ipopt, "_SOLVER_CACHE", {})
     with pytest.raises(ImportError, match=r"pip install 'swingup\[test\]' for casadi"):

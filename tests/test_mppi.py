@@ -18,10 +18,10 @@ import pytest
 from conftest import HANGING, PAPER_Q, PAPER_R
 
 from swingup import CartDoublePendulum, Discretization
-from swingup.config import apply_overrides
+from swingup.app.build import build_controller, build_plant
+from swingup.app.config import apply_overrides
+from swingup.app.presets import get_preset
 from swingup.costs import TrackingCost
-from swingup.experiments.build import build_controller, build_plant
-from swingup.experiments.presets import get_preset
 from swingup.metrics import goal_error
 from swingup.problem import Problem
 from swingup.sim import simulate

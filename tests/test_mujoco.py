@@ -164,9 +164,9 @@ def test_mujoco_joint_damping_matches_swingup_friction():
 def test_plant_engine_mujoco_runs_the_same_closed_loop_as_swingup():
     """``run`` (as ``swingup run --plant mujoco``): the paper preset, 15 steps, an RK4 plant
     of 10 substeps on both engines."""
-    from swingup.config import apply_overrides
-    from swingup.experiments import get_preset
-    from swingup.runner import run
+    from swingup.app import get_preset
+    from swingup.app.config import apply_overrides
+    from swingup.app.runner import run
 
     base = apply_overrides(
         get_preset("paper"), {"steps": 15, "plant.integrator": "rk4", "plant.substeps": 10}
@@ -178,8 +178,8 @@ def test_plant_engine_mujoco_runs_the_same_closed_loop_as_swingup():
 
 
 def test_engine_settings_that_cannot_apply_are_refused(monkeypatch):
-    from swingup.config import apply_overrides, validate
-    from swingup.experiments import build_plant, get_preset
+    from swingup.app import build_plant, get_preset
+    from swingup.app.config import apply_overrides, validate
 
     config = get_preset("default")
     with pytest.raises(ConfigError, match="unknown plant.engine 'bullet'"):
@@ -199,7 +199,7 @@ def test_engine_settings_that_cannot_apply_are_refused(monkeypatch):
 
 def test_gymnasium_preset_model_is_the_one_identified_from_the_file():
     pytest.importorskip("gymnasium")
-    from swingup.experiments import build_model, build_plant, get_preset
+    from swingup.app import build_model, build_plant, get_preset
 
     config = get_preset("gymnasium")
     identified = MuJoCoPlant.gymnasium().identified_system()
@@ -212,8 +212,8 @@ def test_gymnasium_preset_model_is_the_one_identified_from_the_file():
 def test_ilqr_with_the_identified_model_swings_up_gymnasiums_double_pendulum():
     """The figure quoted in the README: goal from hanging by step ~70, held, cart near 0."""
     pytest.importorskip("gymnasium")
-    from swingup.experiments import get_preset
-    from swingup.runner import run
+    from swingup.app import get_preset
+    from swingup.app.runner import run
 
     m = run(get_preset("gymnasium")).metrics
     assert m["stayed_at_goal"] and m["steps_to_goal"] < 100, m
@@ -225,7 +225,7 @@ def test_cli_run_plant_flag_records_the_engine(tmp_path, monkeypatch):
 
     from typer.testing import CliRunner
 
-    from swingup.cli import app
+    from swingup.app.cli import app
 
     monkeypatch.setenv("SWINGUP_CACHE_DIR", "")  # no persistent cache for the later tests
     out = tmp_path / "run"

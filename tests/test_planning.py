@@ -1,4 +1,4 @@
-"""swingup.planning: open-loop multi-start iLQR plans.
+"""swingup.app.planning: open-loop multi-start iLQR plans.
 
 Short horizons for the fast tests (the paper preset, iLQR as the MPC seed's controller);
 the slow test checks the bogdanov N = 80 swing-up against the IPOPT optimum of
@@ -13,11 +13,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from swingup.config import HANGING, apply_overrides
+from swingup.app.build import build_problem
+from swingup.app.config import HANGING, apply_overrides
+from swingup.app.planning import PlanResult, plan, save_plan
+from swingup.app.presets import get_preset
 from swingup.errors import ConfigError
-from swingup.experiments.build import build_problem
-from swingup.experiments.presets import get_preset
-from swingup.planning import PlanResult, plan, save_plan
 from swingup.status import Status
 
 N = 10

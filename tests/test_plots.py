@@ -3,7 +3,7 @@
 import matplotlib
 import numpy as np
 
-from swingup import plots
+from swingup.app import plots
 
 matplotlib.use("Agg")
 

@@ -20,8 +20,8 @@ import pytest
 from conftest import assert_markdown_tables_are_rectangular
 from typer.testing import CliRunner
 
-from swingup import reproduce as rep
-from swingup.cli import app
+from swingup.app import reproduce as rep
+from swingup.app.cli import app
 from swingup.metrics import goal_error, steps_to_goal
 from swingup.status import Status
 

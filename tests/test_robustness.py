@@ -12,11 +12,11 @@ import pytest
 from conftest import Recorder, converged_info
 
 from swingup import CartDoublePendulum, ConfigError, Discretization
-from swingup.config import Config, apply_overrides
+from swingup.app import build_plant, get_preset
+from swingup.app.config import Config, apply_overrides
 from swingup.control import DDPController
 from swingup.control.mpc import StepInfo
 from swingup.costs import TrackingCost
-from swingup.experiments import build_plant, get_preset
 from swingup.plant import Friction, Plant, serial_chain_damping
 from swingup.problem import Problem
 from swingup.sim import simulate, simulate_timed
@@ -283,8 +283,8 @@ def test_a_plain_class_system_gets_a_clear_error_from_the_compiled_step():
 
 
 def _long_horizon_solve(horizon: int, controller: str, iterations: int):
-    from swingup.experiments import build_problem
-    from swingup.experiments.build import ddp_settings
+    from swingup.app import build_problem
+    from swingup.app.build import ddp_settings
     from swingup.solvers import ddp
 
     config = apply_overrides(
@@ -360,7 +360,7 @@ def test_long_run_in_chunks_matches_simulate_and_compiles_once():
 def test_20000_step_closed_loop_compiles_once_stays_finite_and_does_not_grow():
     """The default preset (iLQR) swings up and holds for 20 000 steps (1000 s) under
     measurement noise 0.01 and 1 N force noise; benchmarks/ROBUSTNESS.md has 100 000."""
-    from swingup.experiments import build_controller
+    from swingup.app import build_controller
     from swingup.sim import simulate_long
 
     config = apply_overrides(

@@ -1,4 +1,4 @@
-"""swingup.runner and swingup.plots: one timed closed-loop run, its metrics and its files.
+"""swingup.app.runner and swingup.app.plots: one timed closed-loop run, its metrics and its files.
 
 Tiny runs (paper preset, 5 steps, horizon 5, iLQR) so the whole file takes seconds; the
 compiled controller step is shared with tests/test_cli.py through JAX's in-memory cache.
@@ -15,10 +15,9 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from swingup.config import Config, apply_overrides
-from swingup.errors import ConfigError
-from swingup.experiments.presets import get_preset
-from swingup.runner import (
+from swingup.app.config import Config, apply_overrides
+from swingup.app.presets import get_preset
+from swingup.app.runner import (
     RUN_FILES,
     STATE_NAMES,
     RunResult,
@@ -26,6 +25,7 @@ from swingup.runner import (
     compute_metrics,
     run,
 )
+from swingup.errors import ConfigError
 
 METRIC_KEYS = (
     "steps_to_goal",

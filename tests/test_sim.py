@@ -8,8 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from swingup.config import apply_overrides
-from swingup.experiments import build_controller, build_plant, get_preset
+from swingup.app import build_controller, build_plant, get_preset
+from swingup.app.config import apply_overrides
 from swingup.sim import simulate, simulate_many
 
 

@@ -1,4 +1,4 @@
-"""``swingup.sweep``: rows per episode, summary, resumability, determinism of chunks."""
+"""``swingup.app.sweep``: rows per episode, summary, resumability, determinism of chunks."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ import pytest
 from conftest import assert_markdown_tables_are_rectangular
 from typer.testing import CliRunner
 
-from swingup.cli import app
-from swingup.config import apply_overrides
-from swingup.experiments import get_preset
-from swingup.sweep import (
+from swingup.app import get_preset
+from swingup.app.cli import app
+from swingup.app.config import apply_overrides
+from swingup.app.sweep import (
     SweepSpec,
     draw_episode,
     episode_outcome,
@@ -208,7 +208,7 @@ def test_batch_size_changes_speed_not_results(tmp_path):
 
 
 def test_success_plot_groups_by_list_valued_factors(tmp_path):
-    from swingup.sweep import plot_success_vs_factors
+    from swingup.app.sweep import plot_success_vs_factors
 
     cells = [
         {"noise": n, "cost.Q": q, "success_rate": 0.5, "ci95": [0.2, 0.8]}
@@ -223,8 +223,8 @@ def test_success_plot_groups_by_list_valued_factors(tmp_path):
 def test_an_unbounded_force_limit_survives_the_spec_file(tmp_path):
     """u_max = inf is a factor value like any other: spec.json keeps it ("inf", not null),
     so a resumed sweep matches its folder, and its cells run without a limit."""
-    from swingup.runner import write_json
-    from swingup.sweep import _without_speed_settings, cell_config
+    from swingup.app.runner import write_json
+    from swingup.app.sweep import _without_speed_settings, cell_config
 
     spec = _spec(factors={"u_max": [float("inf"), 30.0]})
     write_json(tmp_path / "spec.json", spec.to_dict())  # strict JSON: inf would be null
@@ -238,7 +238,7 @@ def test_an_unbounded_force_limit_survives_the_spec_file(tmp_path):
 
 def test_a_folder_that_stored_vary_values_as_strings_still_resumes():
     """Before session 21 `--vary` stored its values as strings: the same sweep now."""
-    from swingup.sweep import _without_speed_settings
+    from swingup.app.sweep import _without_speed_settings
 
     spec = _spec(factors={"ddp.max_iterations": [3, 5], "cost.Q": [[1.0] * 6]})
     old = spec.to_dict()
@@ -252,7 +252,7 @@ def test_a_folder_started_before_a_config_key_existed_still_resumes():
     """A spec.json written before a key existed (session 22's nominal sweep has no
     mppi.dtype) ran with the key's default: the same sweep.  A base that names another
     value is another sweep."""
-    from swingup.sweep import _without_speed_settings
+    from swingup.app.sweep import _without_speed_settings
 
     spec = _spec(factors={"mismatch": [0.0]})
     old = spec.to_dict()

@@ -7,11 +7,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from swingup.config import apply_overrides
-from swingup.experiments import build_controller, build_plant, get_preset
+from swingup.app import build_controller, build_plant, get_preset
+from swingup.app.config import apply_overrides
+from swingup.app.sweep import episode_outcome
 from swingup.metrics import episode_metrics, goal_error
 from swingup.sim import simulate, simulate_timed
-from swingup.sweep import episode_outcome
 
 PAPER_STATES = jnp.array([[0, 0, np.deg2rad(d), 0, np.deg2rad(d), 0] for d in (45, 90, 180)])
 
@@ -179,7 +179,7 @@ def _success_script() -> dict:
 
 
 def test_success_table_starts_are_the_paper_states_and_sweep_seed_1():
-    from swingup.sweep import SweepSpec, draw_episode
+    from swingup.app.sweep import SweepSpec, draw_episode
 
     x0s = _success_script()["starts"]()
     assert x0s.shape == (32, 6)

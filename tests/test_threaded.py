@@ -12,11 +12,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from swingup.config import apply_overrides
+from swingup.app import build_controller, build_plant, get_preset
+from swingup.app.config import apply_overrides
 from swingup.control.realtime import CompiledStep, compile_step
 from swingup.control.threaded import ThreadedMPPIStep, parts_of
 from swingup.errors import ConfigError
-from swingup.experiments import build_controller, build_plant, get_preset
 from swingup.sim import simulate, simulate_timed
 
 

@@ -1,6 +1,6 @@
 """``python -m swingup``: the same command line as ``swingup``."""
 
-from swingup.cli import app
+from swingup.app.cli import app
 
 if __name__ == "__main__":
     app(prog_name="swingup")

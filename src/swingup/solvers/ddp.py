@@ -326,7 +326,7 @@ def backward_pass(
     return _Backward(k, K, dV1, dV2, ok)
 
 
-def _forward(problem: Problem, x0, xs, us, k, K, alpha, feedback=True):
+def forward_pass(problem: Problem, x0, xs, us, k, K, alpha, feedback=True):
     """Closed-loop rollout u = clip(u_bar + alpha k + K (x - x_bar)); returns (xs, us, J).
     With ``feedback`` False (traced or not) the feedback term is dropped, not multiplied
     by zero: the open-loop replay u = clip(u_bar + alpha k) never reads x_bar, which may
@@ -395,7 +395,7 @@ def solve(
         no_k = jnp.zeros((H, m))
 
         def candidate(i, best):
-            rollout = _forward(problem, x0, xs_init, us0, no_k, K0, 0.0, feedback=i == 1)
+            rollout = forward_pass(problem, x0, xs_init, us0, no_k, K0, 0.0, feedback=i == 1)
             cost = rollout[2]
             use = (i == 0) | (jnp.isfinite(cost) & ~(cost > best[2]))  # NaN-safe: prefer feedback
             return jax.tree.map(lambda a, b: jnp.where(use, a, b), rollout, best)
@@ -443,7 +443,7 @@ def solve(
         def ls_body(carry):
             i, _, _, _, _, _ = carry
             alpha = alphas[i]
-            xs_new, us_new, cost_new = _forward(problem, x0, c.xs, c.us, bp.k, bp.K, alpha)
+            xs_new, us_new, cost_new = forward_pass(problem, x0, c.xs, c.us, bp.k, bp.K, alpha)
             expected = -(alpha * bp.dV1 + alpha**2 * bp.dV2)
             actual = c.cost - cost_new
             ratio_ok = jnp.where(expected > 0, actual >= s.accept_ratio * expected, actual > 0)

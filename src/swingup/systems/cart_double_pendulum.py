@@ -52,7 +52,7 @@ def _check_positive(name: str, value) -> None:
         raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
 
 
-def _solve_sym3(a, b, c, d, e, f, r0, r1, r2):
+def solve_sym3(a, b, c, d, e, f, r0, r1, r2):
     """Solve D y = r for the symmetric 3x3 D = [[a, b, c], [b, d, e], [c, e, f]] by its
     cofactors, y = adj(D) r / det(D).  Scalars in, scalars out: one division and a few
     dozen multiply-adds that XLA fuses, no library call and no intermediate 3x3 array
@@ -134,7 +134,7 @@ class CartDoublePendulum:
     def ode(self, x: jax.Array, u) -> jax.Array:
         """Continuous dynamics x_dot = f(x, u); ``x`` (6,), ``u`` (1,) or scalar -> (6,).
 
-        Solves D q_dd = H u - C q_d - G in closed form (``_solve_sym3``), never an explicit
+        Solves D q_dd = H u - C q_d - G in closed form (``solve_sym3``), never an explicit
         inverse.  Written in scalars with cos(th1 - th2), sin(th1 - th2) from the angle
         difference formulas: four transcendentals per call (``sincos``, vectorised under
         ``vmap``).  Under ``vmap`` the sines and cosines, then D's off-diagonal entries and
@@ -151,7 +151,7 @@ class CartDoublePendulum:
         r1 = f1 * s1 - d5 * s12 * w2
         r2 = f2 * s2 + d5 * s12 * w1
         b, c, e, r0, r1, r2 = stored(d2 * c1, d3 * c2, d5 * c12, r0, r1, r2)
-        p_dd, th1_dd, th2_dd = _solve_sym3(d1, b, c, d4, e, d6, r0, r1, r2)
+        p_dd, th1_dd, th2_dd = solve_sym3(d1, b, c, d4, e, d6, r0, r1, r2)
         return jnp.stack([x[1], p_dd, th1_d, th1_dd, th2_d, th2_dd])
 
     def energy(self, x: jax.Array) -> jax.Array:

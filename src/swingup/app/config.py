@@ -1,6 +1,6 @@
 """Run configuration: plain dataclasses, loadable from TOML, overridable by dotted keys.
 
-A ``Config`` is pure data (it holds no JAX objects); ``swingup.experiments.build`` turns it
+A ``Config`` is pure data (it holds no JAX objects); ``swingup.app.build`` turns it
 into a model, a plant and a controller.  Every field can be set from a TOML file whose
 tables mirror the sections (``[model]``, ``[plant]``, ``[cost]``, ``[ddp]``, ``[mppi]``)
 or from the command line as ``--set section.key=value``.  Unknown keys are errors.

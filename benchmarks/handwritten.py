@@ -1,5 +1,5 @@
 """The hand-written compiled loop: swingup's iLQR written out in scalar Numba loops, on the
-problem of the crocoddyl comparison (``swingup.bench_compare.shared_problem``), as the
+problem of the crocoddyl comparison (``benchmarks.compare.shared_problem``), as the
 baseline of what this CPU does with the same algorithm and no framework (``swingup bench
 --compare``; Numba comes with ``pip install '.[bench]'``).
 
@@ -41,7 +41,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from swingup.bench_compare import (
+from benchmarks.problems import (
     MPPI_SIGMA,
     MPPI_TEMPERATURE,
     PAPER_Q,
@@ -54,7 +54,7 @@ from swingup.bench_compare import (
 )
 from swingup.solvers.ddp import DDPSettings
 from swingup.systems import CartDoublePendulum
-from swingup.systems.cart_double_pendulum import _solve_sym3
+from swingup.systems.cart_double_pendulum import solve_sym3 as model_solve_sym3
 
 _S = DDPSettings(second_order=False)
 #: iLQR settings of the loop, as scalars: the defaults of ``DDPSettings``.
@@ -77,7 +77,7 @@ def _kernels():
     import numba
 
     njit = numba.njit(cache=False, fastmath=False, error_model="numpy")
-    solve_sym3 = njit(_solve_sym3)  # the model's own cofactor solve, compiled by Numba
+    solve_sym3 = njit(model_solve_sym3)  # the model's own cofactor solve, compiled by Numba
 
     @njit
     def accelerations(x, f, c, jac):

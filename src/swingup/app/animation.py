@@ -2,7 +2,7 @@
 
     write_animation("swingup.gif", model, states, controls, dt=0.05)
 
-Frames are drawn with ``swingup.drawing.PendulumArtist`` on one Agg figure (no pyplot)
+Frames are drawn with ``swingup.app.drawing.PendulumArtist`` on one Agg figure (no pyplot)
 and play in real time: every ``stride``-th state is a frame shown for ``stride * dt``
 seconds, and the last one is held for a second.  GIFs default to every second state at
 360 x 270 pixels and a 32-colour palette, which keeps a 10 s swing-up to a few hundred kB
@@ -21,9 +21,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from swingup.drawing import PendulumArtist
+from swingup.app.drawing import PendulumArtist
+from swingup.app.runner import atomic_open
 from swingup.errors import ConfigError
-from swingup.runner import atomic_open
 
 FORMATS = (".gif", ".mp4")
 #: A cart that stays within this distance of 0 [m] is shown on a fixed track; one that

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from swingup.config import Config, CostConfig, DDPConfig, ModelConfig, MPPIConfig, PlantConfig
+from swingup.app.config import Config, CostConfig, DDPConfig, ModelConfig, MPPIConfig, PlantConfig
 from swingup.errors import ConfigError
 
 

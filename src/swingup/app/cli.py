@@ -33,10 +33,10 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperCommand, TyperGroup
 
-from swingup.config import CONTROLLERS, Config, apply_overrides, load_toml, parse_assignment
-from swingup.config import validate as validate_config
+from swingup.app.config import CONTROLLERS, Config, apply_overrides, load_toml, parse_assignment
+from swingup.app.config import validate as validate_config
+from swingup.app.presets import PRESETS, get_preset
 from swingup.errors import ConfigError
-from swingup.experiments.presets import PRESETS, get_preset
 
 _CLI_ERRORS: list[type[BaseException]] = []
 try:  # typer >= 0.2x vendors click; its exceptions derive from TyperException
@@ -338,7 +338,7 @@ def _run_flags(controller, x0, steps, seed, horizon, u_max, plant) -> dict[str, 
 def _checked(config: Config, plant: bool = True) -> Config:
     """``config`` once its controller (and ``plant``: its plant) could be built, so the
     solvers' own checks ran, before any output is written."""
-    from swingup.experiments.build import check
+    from swingup.app.build import check
 
     return check(config, plant=plant)
 
@@ -390,7 +390,7 @@ def _removed_if_failed(*paths: Path) -> Iterator[None]:
 def _output_dir(out: Path | None, default: Path) -> Iterator[Path]:
     """Create the output folder up front (fail fast) and yield it; if the body fails or is
     interrupted, remove the folders created here (it and its new parents) while empty."""
-    from swingup.runner import prepare_output_dir
+    from swingup.app.runner import prepare_output_dir
 
     path = out if out is not None else _fresh_dir(default)
     with _removed_if_failed(path):
@@ -663,13 +663,13 @@ def run(
         default = Path("runs") / f"{cfg.preset}-{cfg.controller}-{_timestamp()}"
         with _removed_if_failed(*([] if animate is None else [animate.parent])):
             if animate is not None:
-                from swingup.animation import check_animation_path
-                from swingup.runner import check_output_file
+                from swingup.app.animation import check_animation_path
+                from swingup.app.runner import check_output_file
 
                 check_output_file(check_animation_path(animate), "animation file")
             with _output_dir(out, default) as out_dir:
                 _enable_compilation_cache()
-                from swingup.runner import run as run_config
+                from swingup.app.runner import run as run_config
 
                 t0 = time.perf_counter()
                 with _step_progress(cfg.steps) as progress:
@@ -688,9 +688,9 @@ def run(
 
 
 def _write_run_animation(path: Path, cfg: Config, result) -> None:
-    from swingup.animation import write_animation
-    from swingup.experiments.build import build_model
-    from swingup.runner import prepare_output_dir
+    from swingup.app.animation import write_animation
+    from swingup.app.build import build_model
+    from swingup.app.runner import prepare_output_dir
 
     prepare_output_dir(path.parent if str(path.parent) else Path("."))
     tr = result.trajectory
@@ -776,7 +776,7 @@ def reproduce(
         default = Path("runs") / f"reproduce-{cfg.preset}{'-typo' if typo else ''}-{_timestamp()}"
         with _output_dir(out, default) as out_dir:
             _enable_compilation_cache()
-            from swingup import reproduce as rep
+            from swingup.app import reproduce as rep
 
             t0 = time.perf_counter()
             with _step_progress(1) as progress:
@@ -797,7 +797,7 @@ def reproduce(
 
 
 def _print_reproduce_summary(out_dir: Path, raw) -> None:
-    from swingup import reproduce as rep
+    from swingup.app import reproduce as rep
 
     rows = [(row["controller"], f"{1e3 * row['first5_mean_s']:.3g} ms / "
              f"{1e3 * row['all_mean_s']:.3g} ms (compile {row['compile_s']:.1f} s)")
@@ -818,7 +818,7 @@ def plot(
 
     From its raw.npz and config.json alone, without rerunning anything."""
     with _user_errors():
-        from swingup import reproduce as rep
+        from swingup.app import reproduce as rep
 
         raw, cfg = rep.load(folder)
         with _spinner("plotting"):
@@ -925,7 +925,7 @@ def sweep(
         if impulse_step is not None:
             flags["plant.impulse_step"] = impulse_step
         cfg = resolve_config(preset, config, set_, flags)
-        from swingup.sweep import SweepSpec, factor_values, run_sweep
+        from swingup.app.sweep import SweepSpec, factor_values, run_sweep
 
         if workers < 1:
             raise ConfigError(f"--workers must be a positive integer, got {workers}")
@@ -983,7 +983,7 @@ def sweep(
                     err=True,
                 )
                 raise typer.Exit(EXIT_INTERRUPTED) from None
-        from swingup.sweep import summary_markdown
+        from swingup.app.sweep import summary_markdown
 
         typer.echo(summary_markdown(summary), nl=False)
         typer.echo(f"results: {out_dir}")
@@ -1038,7 +1038,7 @@ def plan(
         flags = {"cost.Q": q_values, "cost.R": r, "cost.terminal_scale": terminal_scale}
         flags.update(x0=_x0(x0), u_max=u_max)
         cfg = resolve_config(preset, config, set_, flags)
-        from swingup.planning import GUESSES
+        from swingup.app.planning import GUESSES
 
         names = [g.strip() for g in guesses.split(",") if g.strip()]
         unknown = [g for g in names if g not in GUESSES]
@@ -1052,8 +1052,8 @@ def plan(
         default = Path("runs") / f"plan-{cfg.preset}-{_timestamp()}"
         with _output_dir(out, default) as out_dir:
             _enable_compilation_cache()
-            from swingup.planning import plan as plan_config
-            from swingup.planning import save_plan
+            from swingup.app.planning import plan as plan_config
+            from swingup.app.planning import save_plan
 
             t0 = time.perf_counter()
             with _spinner("planning (the first call compiles the solvers)"):
@@ -1191,7 +1191,7 @@ def bench(
         Path | None, typer.Option("--json", help="Also write the figures to this JSON file.")
     ] = None,
 ) -> None:
-    """Time the solvers and the compiled controller step (see swingup.bench)."""
+    """Time the solvers and the compiled controller step (see swingup.app.bench)."""
     with _user_errors():
         if steps < 2:
             raise ConfigError(f"--steps must be at least 2, got {steps}")
@@ -1207,12 +1207,15 @@ def bench(
                 raise ConfigError(
                     f"--compare needs {', '.join(missing)}: pip install 'swingup[bench]'"
                 )
+            from swingup.app.bench import comparison_harnesses
+
+            comparison_harnesses()
         with _removed_if_failed(*([] if json_out is None else [json_out.parent])):
             if json_out is not None:
-                from swingup.runner import check_output_file
+                from swingup.app.runner import check_output_file
 
                 check_output_file(json_out, "--json file")
-            from swingup.bench import run_bench
+            from swingup.app.bench import run_bench
 
             report = run_bench(quick=quick, steps=steps, compare=compare)
         rows = []

@@ -24,7 +24,7 @@ compiled once; MuJoCo is not needed.
   (``init="hanging"``, the default) or from a random state (``init="random"``: angles
   uniform in [-pi, pi], rates in +-2 rad/s, cart in +-0.5 m, velocity 0).
 - ``render_mode="rgb_array"`` returns an (360, 480, 3) uint8 frame drawn by
-  ``swingup.drawing.render_rgb``; ``"human"`` shows the same drawing in a matplotlib window.
+  ``swingup.app.drawing.render_rgb``; ``"human"`` shows the same drawing in a matplotlib window.
 - ``info``: ``state``, ``goal_error`` (of the new state), ``at_goal`` (goal error < 0.2),
   ``force`` (the force applied, after clipping) and ``time`` (s).
 """
@@ -40,10 +40,10 @@ import jax.numpy as jnp
 import numpy as np
 from gymnasium import spaces
 
-from swingup.config import Config, validate
+from swingup.app.build import build_model, build_plant
+from swingup.app.config import Config, validate
+from swingup.app.presets import get_preset
 from swingup.errors import ConfigError
-from swingup.experiments.build import build_model, build_plant
-from swingup.experiments.presets import get_preset
 from swingup.metrics import GOAL_THRESHOLD, goal_error
 
 INITS = ("hanging", "random")
@@ -161,7 +161,7 @@ class CartDoublePendulumEnv(gym.Env):
         return self._observation(), float(reward), terminated, truncated, self._info(error)
 
     def render(self):
-        from swingup.drawing import PendulumArtist, render_rgb
+        from swingup.app.drawing import PendulumArtist, render_rgb
 
         t = self.steps * self.dt
         if self.render_mode == "rgb_array":

@@ -1,7 +1,7 @@
 """``swingup reproduce``: the paper's section III rerun, table for table and figure for figure.
 
-    from swingup.experiments import get_preset
-    from swingup.reproduce import reproduce, save
+    from swingup.app import get_preset
+    from swingup.app.reproduce import reproduce, save
 
     raw = reproduce(get_preset("paper"), runs=10)     # dict of numpy arrays
     save("runs/reproduce", raw, get_preset("paper"))  # raw.npz, config.json, tables, figures
@@ -50,17 +50,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.config import Config, apply_overrides, validate
-from swingup.errors import ConfigError
-from swingup.experiments.build import (
+from swingup.app.build import (
     build_controller,
     build_model,
     build_plant,
     build_problem,
     ddp_settings,
 )
+from swingup.app.config import Config, apply_overrides, validate
+from swingup.app.runner import atomic_open, prepare_output_dir, write_figure, write_json, write_npz
+from swingup.errors import ConfigError
 from swingup.metrics import GOAL_THRESHOLD, episode_metrics, goal_error, ran_away
-from swingup.runner import atomic_open, prepare_output_dir, write_figure, write_json, write_npz
 from swingup.sim import simulate, simulate_timed
 from swingup.solvers import ddp
 from swingup.status import Status
@@ -693,8 +693,8 @@ def write_outputs(
     progress: Progress | None = None,
 ) -> Path:
     """Tables, figures, animations and report.md from the raw arrays (no simulation)."""
-    from swingup import plots
-    from swingup.animation import write_animation
+    from swingup.app import plots
+    from swingup.app.animation import write_animation
 
     out = Path(out_dir)
     m = run_metrics(raw)

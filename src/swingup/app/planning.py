@@ -21,7 +21,7 @@ costs from 272 k to 2.2 M), so ``plan`` is a small multi-start:
      (iLQR when the config names MPPI; its horizon is ``config.horizon``) over the same N
      steps, simulated on the model itself with key ``jax.random.key(config.seed)``.  It
      runs through ``swingup.sim.simulate_timed``, a Python loop over the compiled
-     controller step, so it shares that compiled step with ``swingup.runner.run`` of the
+     controller step, so it shares that compiled step with ``swingup.app.runner.run`` of the
      same config instead of compiling a whole ``simulate`` scan.  With an MPC horizon that
      sees the swing-up (>= ~25 steps at dt = 0.05 for the heavy pendulum) this seed
      reaches the best known optimum in a few dozen iterations; with the paper's horizon
@@ -42,8 +42,8 @@ IPOPT optimum 272 313.6528); the MPC seed with the preset's horizon 10 ends at 6
 The DDP polish reaches 272 313.652808 (the IPOPT optimum) in 2 iterations but costs a
 second compilation (~15 s), hence off by default.
 
-    from swingup.experiments.presets import get_preset
-    from swingup.planning import plan, save_plan
+    from swingup.app.presets import get_preset
+    from swingup.app.planning import plan, save_plan
 
     result = plan(get_preset("bogdanov"), horizon=80)
     result.cost, result.initial_guess, result.candidates
@@ -65,9 +65,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.config import Config, validate
+from swingup.app.build import build_controller, build_problem, ddp_settings
+from swingup.app.config import Config, validate
 from swingup.errors import ConfigError
-from swingup.experiments.build import build_controller, build_problem, ddp_settings
 from swingup.metrics import goal_error
 from swingup.sim import simulate_timed
 from swingup.solvers import ddp
@@ -260,8 +260,8 @@ def save_plan(result: PlanResult, out_dir: str | os.PathLike) -> Path:
 
     Files are written atomically; ``plan.json`` is written last.
     """
-    from swingup.plots import plot_states
-    from swingup.runner import prepare_output_dir, write_figure, write_json, write_npz
+    from swingup.app.plots import plot_states
+    from swingup.app.runner import prepare_output_dir, write_figure, write_json, write_npz
 
     out = prepare_output_dir(out_dir)
     names = list(result.candidates)

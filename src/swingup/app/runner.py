@@ -1,7 +1,7 @@
 """One closed-loop run from a ``Config``: build, simulate (timed), measure, save.
 
-    from swingup.experiments.presets import get_preset
-    from swingup.runner import run
+    from swingup.app.presets import get_preset
+    from swingup.app.runner import run
 
     result = run(get_preset("paper"))
     result.metrics["steps_to_goal"], result.metrics["solve_time_median_s"]
@@ -32,9 +32,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.config import Config, validate
+from swingup.app.build import build_controller, build_plant
+from swingup.app.config import Config, validate
 from swingup.errors import ConfigError
-from swingup.experiments.build import build_controller, build_plant
 from swingup.metrics import episode_metrics, goal_error
 from swingup.sim import ClosedLoop, simulate_timed
 from swingup.status import Status
@@ -87,8 +87,8 @@ class RunResult:
         return pd.DataFrame(data)
 
     def plot(self, title: str | None = None):
-        """The state figure (``swingup.plots.plot_states``)."""
-        from swingup.plots import plot_states
+        """The state figure (``swingup.app.plots.plot_states``)."""
+        from swingup.app.plots import plot_states
 
         tr = self.trajectory
         if title is None:

@@ -32,7 +32,7 @@ CasADi is an optional (test) dependency; it is imported inside the functions.
 
 Example
 -------
->>> from swingup.reference.ipopt import BOGDANOV, best_ipopt_plan
+>>> from benchmarks.ipopt_reference import BOGDANOV, best_ipopt_plan
 >>> import numpy as np
 >>> x0 = np.array([0.0, 0.0, np.pi, 0.0, np.pi, 0.0])
 >>> best = best_ipopt_plan(x0, 80, **BOGDANOV)  # doctest: +SKIP

@@ -23,7 +23,7 @@ reports both wall times.  ``load`` records the machine's load average and the co
 no-op jitted call, so runs on a busy machine can be judged; compare figures within one
 run.  ``compare`` (``--compare``, needs ``pip install '.[bench]'``) times crocoddyl,
 pytorch_mppi and hand-written Numba loops on the same problems in the same process
-(``swingup.bench_compare``, ``swingup.bench_handwritten``).
+(``benchmarks.compare``, ``benchmarks.handwritten``).
 """
 
 from __future__ import annotations
@@ -42,8 +42,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.config import apply_overrides
-from swingup.experiments import build_controller, build_plant, get_preset
+from swingup.app import build_controller, build_plant, get_preset
+from swingup.app.config import apply_overrides
+from swingup.errors import ConfigError
 from swingup.sim import simulate, simulate_many, simulate_timed
 from swingup.solvers import ddp, mppi
 
@@ -129,7 +130,7 @@ def _ddp_breakdown(problem, settings, x0, plan, calls) -> dict:
     d = lin(problem, xs, us)
     back = jax.jit(lambda p, d: ddp.backward_pass(p, xs, us, d, reg, second))
     bp = back(problem, d)
-    fwd = jax.jit(lambda p: ddp._forward(p, x0, xs, us, bp.k, bp.K, 1.0))
+    fwd = jax.jit(lambda p: ddp.forward_pass(p, x0, xs, us, bp.k, bp.K, 1.0))
     one = dataclasses.replace(settings, max_iterations=1)
     solve1 = jax.jit(lambda p: ddp.solve(p, x0, us, one, None, xs, K))
     return {
@@ -296,6 +297,25 @@ def machine_load() -> dict:
     }
 
 
+def comparison_harnesses():
+    """The module ``benchmarks.compare`` of a swingup source tree (the harnesses for
+    crocoddyl, pytorch_mppi and the hand-written Numba loop are not part of the installed
+    package): from the current folder, else from the tree this package was installed from
+    in editable mode.  A ConfigError says where to run from when neither has it."""
+    import importlib
+
+    here = Path(__file__).resolve().parents[3]  # src/swingup/app/bench.py -> the tree
+    for root in (Path.cwd(), here):
+        if (root / "benchmarks" / "compare.py").is_file():
+            if str(root) not in sys.path:
+                sys.path.insert(0, str(root))
+            return importlib.import_module("benchmarks.compare")
+    raise ConfigError(
+        "--compare runs the harnesses in the repository's benchmarks/ folder: run it from "
+        "a clone of swingup (the folder is not part of the installed package)"
+    )
+
+
 def run_bench(
     quick: bool = False,
     steps: int = 200,
@@ -321,8 +341,6 @@ def run_bench(
     if not quick:
         report["cache"] = cache_startup()
     if compare:
-        from swingup.bench_compare import run_comparisons
-
-        report["compare"] = run_comparisons(quick=quick)
+        report["compare"] = comparison_harnesses().run_comparisons(quick=quick)
     report["load_end"] = machine_load()
     return report

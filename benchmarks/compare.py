@@ -1,5 +1,5 @@
 """swingup beside crocoddyl (C++ DDP/FDDP), a hand-written Numba iLQR
-(``swingup.bench_handwritten``) and pytorch_mppi on the same problems, timed in the same
+(``benchmarks.handwritten``) and pytorch_mppi on the same problems, timed in the same
 process (``swingup bench --compare``; needs ``pip install '.[bench]'``).
 
 The pinocchio model
@@ -51,44 +51,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.problem import Problem
+from benchmarks.handwritten import handwritten_mpc, handwritten_mppi_mpc, swingup_initial_plan
+from benchmarks.problems import (
+    MPPI_SIGMA,
+    MPPI_TEMPERATURE,
+    PAPER_Q,
+    PAPER_R,
+    TERMINAL_SCALE,
+    TORQUE_PENALTY,
+    X0,
+    dt_for,
+    relative_weights,
+    shared_problem,
+    to_relative,
+)
 from swingup.systems import CartDoublePendulum, Discretization
-from swingup.systems.cart_double_pendulum import _solve_sym3
-
-PAPER_Q = (50.0, 200.0, 1000.0, 130.0, 1000.0, 130.0)  # on (p, p_dot, th1, th1_dot, th2, th2_dot)
-PAPER_R = 0.3
-TERMINAL_SCALE = 10.0
-DT = 0.05  # H = 10: the paper's 0.5 s horizon
-
-
-def dt_for(horizon: int) -> float:
-    """Step length: H = 10 at the paper's 50 ms; longer horizons keep the 0.5 s horizon
-    with finer steps (semi-implicit Euler at 50 ms blows up over a 2.5 s fall)."""
-    return DT * 10 / horizon if horizon > 10 else DT
-
-
-X0 = (0.0, 0.0, 0.3, 0.0, 0.3, 0.0)
-MPPI_SIGMA, MPPI_TEMPERATURE = 80.0, 0.1  # the paper's MPPI: sigma [N], lambda
-FORCE_LIMIT = None  # the paper has no force limit
-TORQUE_PENALTY = 1e14  # crocoddyl: weight on the two joint torques (exactly zero in swingup)
-
-
-def to_relative(x):
-    """swingup state (p, pd, th1, th1d, th2, th2d) -> pinocchio (q, v) with q2 relative."""
-    p, pd, th1, th1d, th2, th2d = (x[..., i] for i in range(6))
-    return np.stack([p, th1, th2 - th1, pd, th1d, th2d - th1d], axis=-1)
-
-
-def from_relative(z):
-    """Inverse of ``to_relative``."""
-    p, q1, q2, v, w1, w2 = (z[..., i] for i in range(6))
-    return np.stack([p, v, q1, w1, q1 + q2, w1 + w2], axis=-1)
-
-
-def relative_weights() -> np.ndarray:
-    """The paper's Q moved onto the pinocchio ordering (p, th1, q2, p_dot, th1_dot, w2)."""
-    q = PAPER_Q
-    return np.array([q[0], q[2], q[4], q[1], q[3], q[5]])
+from swingup.systems.cart_double_pendulum import solve_sym3
 
 
 def pinocchio_model(model: CartDoublePendulum | None = None):
@@ -129,37 +107,6 @@ def check_dynamics(states: np.ndarray, forces: np.ndarray, model=None):
         theirs.append([a[0], a[1], a[1] + a[2]])  # back to the absolute second angle
     theirs = np.array(theirs)
     return float(np.max(np.abs(ours - theirs))), float(np.max(np.abs(theirs)))
-
-
-# ---- the shared DDP problem -------------------------------------------------------------------
-
-
-class RelativeStateCost:
-    """``sum_i w_i z_i^2 + R u^2`` with z the pinocchio coordinates (module docstring)."""
-
-    def __init__(self, w, R, terminal_scale):
-        self.w, self.R, self.terminal_scale = w, R, terminal_scale
-
-    def _state(self, x):
-        z = jnp.stack([x[0], x[2], x[4] - x[2], x[1], x[3], x[5] - x[3]])
-        return jnp.sum(self.w * z**2)
-
-    def stage(self, x, u):
-        return self._state(x) + self.R * jnp.sum(u**2)
-
-    def terminal(self, x):
-        return self.terminal_scale * self._state(x)
-
-
-jax.tree_util.register_dataclass(
-    RelativeStateCost, data_fields=["w", "R", "terminal_scale"], meta_fields=[]
-)
-
-
-def shared_problem(horizon: int) -> Problem:
-    dynamics = Discretization(CartDoublePendulum(), dt_for(horizon), "semi_implicit_euler")
-    cost = RelativeStateCost(jnp.asarray(relative_weights()), PAPER_R, TERMINAL_SCALE)
-    return Problem(dynamics, cost, horizon, FORCE_LIMIT)
 
 
 def crocoddyl_problem(horizon: int, x0_relative: np.ndarray):
@@ -362,14 +309,13 @@ def _max_rel_gap(ours, theirs) -> float:
 
 def compare_crocoddyl(horizons=(10, 50), steps: int = 100, rounds: int = ROUNDS) -> dict:
     """swingup iLQR / DDP vs crocoddyl FDDP / DDP and the hand-written Numba iLQR
-    (``swingup.bench_handwritten``), warm MPC step, same process, on the states of
+    (``benchmarks.handwritten``), warm MPC step, same process, on the states of
     swingup's iLQR closed loop (its DDP runs its own loop from the same x0).  Every tool is
     timed solving from those states in a bare loop (``replay``), in ``rounds`` interleaved
     rounds (``interleaved_rounds``); the ratios are medians of the per-round ratios (their
     range beside them).  The ``closed_loop`` ratios use swingup's times inside its closed
     loop instead.  The Numba loop starts from swingup's initial plan, so it must return
     swingup's iLQR controls (``handwritten_max_control_gap``)."""
-    from swingup.bench_handwritten import handwritten_mpc, swingup_initial_plan
 
     out = {}
     for H in horizons:
@@ -443,7 +389,7 @@ def _torch_pendulum(torch, dtype, dt: float):
         r0 = f + d2 * s1 * w1 + d3 * s2 * w2
         r1 = f1 * s1 - d5 * s12 * w2
         r2 = f2 * s2 + d5 * s12 * w1
-        acc = _solve_sym3(d1, d2 * c1, d3 * c2, d4, d5 * c12, d6, r0, r1, r2)  # plain arithmetic
+        acc = solve_sym3(d1, d2 * c1, d3 * c2, d4, d5 * c12, d6, r0, r1, r2)  # plain arithmetic
         v = [pd + dt * acc[0], th1d + dt * acc[1], th2d + dt * acc[2]]
         return torch.stack([p + dt * v[0], v[0], th1 + dt * v[1], v[1], th2 + dt * v[2], v[2]], -1)
 
@@ -505,8 +451,8 @@ def pytorch_mppi_mpc(
 
 def swingup_mppi_problem(horizon: int):
     """The paper's problem at ``dt_for(horizon)``, as swingup's MPPI solves it."""
-    from swingup.config import apply_overrides
-    from swingup.experiments import build_problem, get_preset
+    from swingup.app import build_problem, get_preset
+    from swingup.app.config import apply_overrides
 
     return build_problem(apply_overrides(get_preset("paper"), {"dt": dt_for(horizon)}), horizon)
 
@@ -545,7 +491,7 @@ def compare_pytorch_mppi(
     cases=((100, 10), (1024, 50), (4096, 50)), steps: int = 60, rounds: int = ROUNDS
 ) -> dict:
     """swingup MPPI vs pytorch_mppi at equal K and H (float32 both) and the hand-written
-    Numba MPPI (float64, ``swingup.bench_handwritten``), warm MPC step: all solve from the
+    Numba MPPI (float64, ``benchmarks.handwritten``), warm MPC step: all solve from the
     states of swingup's closed loop in a bare loop (``dt_for(H)``, i.e. the paper's 0.5 s
     horizon, as for crocoddyl: at 50 ms the H = 50 closed loops run away, the cart 136 m
     off within 60 steps, and pytorch_mppi's own closed loop at K = 100 ran to NaN states,
@@ -561,7 +507,6 @@ def compare_pytorch_mppi(
     So does swingup's where its samples make more than one block: one thread and two
     (``swingup.control.threaded``; ``ratio_pytorch_mppi_over_swingup_1_thread`` is the
     ratio with one)."""
-    from swingup.bench_handwritten import handwritten_mppi_mpc
     from swingup.solvers.mppi import MPPISettings, block_shape
 
     out = {}

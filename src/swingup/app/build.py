@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from swingup.config import Config, estimated_parameters, validate
+from swingup.app.config import Config, estimated_parameters, validate
 from swingup.control import DDPController, KalmanObserved, MPPIController, Observed
 from swingup.costs import TrackingCost
 from swingup.plant import Friction, Plant, serial_chain_damping

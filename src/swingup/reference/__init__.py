@@ -1,1 +1,0 @@
-"""Independent reference solvers (optional dependencies) used to check swingup's own."""
