@@ -507,7 +507,8 @@ def compare_pytorch_mppi(
     So does swingup's where its samples make more than one block: one thread and two
     (``swingup.control.threaded``; ``ratio_pytorch_mppi_over_swingup_1_thread`` is the
     ratio with one)."""
-    from swingup.solvers.mppi import MPPISettings, block_shape
+    from swingup.solvers.mppi import MPPISettings
+    from swingup.solvers.mppi_noise import block_shape
 
     out = {}
     for K, H in cases:

@@ -22,7 +22,7 @@ import numpy as np
 from swingup.app import build_controller, build_problem, get_preset
 from swingup.app.bench import median_ms
 from swingup.app.config import apply_overrides
-from swingup.solvers import ddp, mppi
+from swingup.solvers import ddp, mppi_noise
 
 FULL = dict(samples=16384, horizon=100, episodes=4096, ddp_horizon=50, calls=50)
 SMALL = dict(samples=256, horizon=20, episodes=8, ddp_horizon=10, calls=5)
@@ -50,7 +50,7 @@ def mppi_step(samples: int, horizon: int, calls: int) -> dict:
     controller = dataclasses.replace(
         controller, settings=dataclasses.replace(controller.settings, dtype="float32")
     )
-    chunk = mppi.block_shape(controller.settings)[1]
+    chunk = mppi_noise.block_shape(controller.settings)[1]
     x = jnp.asarray([0.0, 0.0, 0.3, 0.0, 0.3, 0.0])
     state = controller.init(x, jax.random.key(0))
     t0 = time.perf_counter()

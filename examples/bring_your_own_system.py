@@ -20,8 +20,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import swingup  # noqa: F401  (float64)
-from swingup.control import DDPController, MPPIController
-from swingup.costs import TrackingCost
+from swingup.control import DDPController, LQRHandover, MPPIController
+from swingup.costs import TrackingCost, ValueTerminal
 from swingup.metrics import steps_to_goal
 from swingup.problem import Problem
 from swingup.sim import simulate
@@ -70,7 +70,8 @@ hanging = jnp.array([0.0, 0.0, jnp.pi, 0.0])
 # `lax.scan`.  MPPI follows the `default` preset's recipe: a short horizon (0.75 s) whose
 # terminal cost is the value `dx^T P dx` of the LQR at upright (computed from the model's
 # linearisation and the cost's Hessian, again by JAX), and that LQR taking over near the
-# top (`dx^T P dx < 200`).  Without them MPPI swings the pole up but does not hold it.
+# top (`dx^T P dx < 200`, a feedback inside MPPI's solve).  Without them MPPI swings the
+# pole up but does not hold it.
 
 # %%
 lqr = lqr_at_target(Problem(model, cost, horizon=15, u_max=20.0))
@@ -81,16 +82,12 @@ mppi_settings = MPPISettings(
     temperature=1.0,
     keep_nominal=True,
     noise_smoothing=0.5,
-    cost_terminal_weight=0.0,
-    value_weight=1.0,
-    value_matrix=lqr.P,
-    handover=True,
-    handover_level=200.0,
-    lqr_gain=lqr.K,
 )
+mppi_problem = Problem(model, ValueTerminal(cost, lqr.P, terminal_weight=0.0), 15, u_max=20.0)
+handover = LQRHandover(lqr.K, lqr.P, level=200.0)
 controllers = {
     "ddp": DDPController(problem, DDPSettings(max_iterations=20)),
-    "mppi": MPPIController(Problem(model, cost, horizon=15, u_max=20.0), mppi_settings),
+    "mppi": MPPIController(mppi_problem, mppi_settings, feedback=handover),
 }
 for name, controller in controllers.items():
     run = jax.jit(lambda x0, key, c=controller: simulate(c, plant, x0, steps, key))

@@ -21,11 +21,12 @@ from swingup import CartDoublePendulum, Discretization
 from swingup.app.build import build_controller, build_plant
 from swingup.app.config import apply_overrides
 from swingup.app.presets import get_preset
-from swingup.costs import TrackingCost
+from swingup.control import LQRHandover
+from swingup.costs import EnergyShaped, TrackingCost, ValueTerminal, error_of
 from swingup.metrics import goal_error
 from swingup.problem import Problem
 from swingup.sim import simulate
-from swingup.solvers import mppi, threefry
+from swingup.solvers import mppi, mppi_noise, threefry
 from swingup.solvers.lqr import lqr_gains, lqr_rollout
 from swingup.solvers.lqr_terminal import dare, lqr_at_target, region_level
 from swingup.status import Status
@@ -33,7 +34,6 @@ from swingup.systems.linear import LinearSystem
 
 solve = jax.jit(mppi.solve)
 update = jax.jit(mppi.update)
-plan_cost = jax.jit(mppi.plan_cost)
 
 
 @jax.tree_util.register_dataclass
@@ -179,29 +179,24 @@ def test_the_rollouts_apply_the_samples_clipped_to_the_limit(pendulum_problem):
     us = jnp.full((10, 1), 2.0)
     eps = 80.0 * jax.random.normal(jax.random.key(4), (10, 32, 1))  # time-major (H, C, m)
     inside = problem.clip(us[:, None] + eps) - us[:, None]
-    s, weights = mppi.MPPISettings(samples=32), jnp.zeros((10, 1))
-    raw = mppi.rollout_costs(problem, s, x0, us, eps, weights)[0]
-    clipped = mppi.rollout_costs(problem, s, x0, us, inside, weights)[0]
+    weights = jnp.zeros((10, 1))
+    raw = mppi.rollout_costs(problem, x0, us, eps, weights)[0]
+    clipped = mppi.rollout_costs(problem, x0, us, inside, weights)[0]
     np.testing.assert_allclose(raw, clipped, rtol=1e-12)
-    unlimited = mppi.rollout_costs(pendulum_problem, s, x0, us, eps, weights)[0]
+    unlimited = mppi.rollout_costs(pendulum_problem, x0, us, eps, weights)[0]
     assert not np.allclose(unlimited, clipped)  # the limit is active
 
 
 def test_the_hand_over_policy_respects_the_limit_and_sees_wrapped_angles(pendulum_problem):
     problem = replace(pendulum_problem, u_max=1.0)
-    s = mppi.MPPISettings(
-        handover=True,
-        value_matrix=jnp.eye(6),
-        lqr_gain=jnp.full((1, 6), 100.0),
-        handover_level=1.0,
-    )
+    lqr = LQRHandover(gain=jnp.full((1, 6), 100.0), value_matrix=jnp.eye(6), level=1.0)
     near = jnp.array([0.0, 0.0, 0.1, 0.0, -0.05, 0.0])  # V = 0.0125: the LQR acts
-    assert float(mppi._policy(problem, s, near, jnp.array([0.3]))[0]) == -1.0  # clipped -5
+    assert float(lqr.policy(problem, near, jnp.array([0.3]))[0]) == -1.0  # clipped -5
     wrapped = near.at[2].add(2 * jnp.pi)  # the same pose, one turn on
-    np.testing.assert_allclose(mppi.error(problem, s, wrapped), mppi.error(problem, s, near))
-    assert bool(mppi.in_region(problem, s, wrapped))
+    np.testing.assert_allclose(lqr.error(problem, wrapped), lqr.error(problem, near))
+    assert bool(lqr.takes_over(problem, wrapped))
     far = near.at[2].set(2.0)  # V = 4: outside, the sample's own control
-    assert float(mppi._policy(problem, s, far, jnp.array([0.3]))[0]) == 0.3
+    assert float(lqr.policy(problem, far, jnp.array([0.3]))[0]) == 0.3
 
 
 # ---- a convex problem: descent and convergence to the LQR optimum --------------------------
@@ -375,41 +370,37 @@ def test_value_terminal_cost_replaces_or_adds_to_the_cost_terminal():
     problem = double_integrator()
     P = jnp.array([[2.0, 0.5], [0.5, 1.0]])
     x = jnp.array([0.3, -0.7])
-    s = mppi.MPPISettings(value_matrix=P, value_weight=2.0, cost_terminal_weight=0.0)
-    assert float(mppi.terminal_cost(problem, s, x)) == pytest.approx(2.0 * float(x @ P @ x))
-    s = replace(s, cost_terminal_weight=1.0)
+    cost = ValueTerminal(problem.cost, value_matrix=P, value_weight=2.0, terminal_weight=0.0)
+    assert float(cost.terminal(x)) == pytest.approx(2.0 * float(x @ P @ x))
+    cost = replace(cost, terminal_weight=1.0)
     expected = 2.0 * float(x @ P @ x) + float(problem.cost.terminal(x))
-    assert float(mppi.terminal_cost(problem, s, x)) == pytest.approx(expected)
+    assert float(cost.terminal(x)) == pytest.approx(expected)
 
 
 def test_handover_inside_the_region_returns_the_lqr_plan():
     problem = double_integrator(u_max=50.0)
     lqr = lqr_at_target(problem)
-    s = mppi.MPPISettings(
-        samples=64,
-        sigma=1.0,
-        temperature=0.1,
-        handover=True,
-        handover_level=1.0,
-        value_matrix=lqr.P,
-        lqr_gain=lqr.K,
-    )
+    s = mppi.MPPISettings(samples=64, sigma=1.0, temperature=0.1)
+    handover = LQRHandover(gain=lqr.K, value_matrix=lqr.P, level=1.0)
     x_in = jnp.array([0.01, 0.0])
-    res = solve(problem, x_in, jnp.zeros((H_DI, 1)), jax.random.key(0), s)
+    res = solve(problem, x_in, jnp.zeros((H_DI, 1)), jax.random.key(0), s, handover)
     assert bool(res.handover) and np.isnan(float(res.effective_samples))
     np.testing.assert_allclose(res.us[0], -lqr.K @ x_in, rtol=1e-12)
     x_out = jnp.array([5.0, 0.0])
-    res = solve(problem, x_out, jnp.zeros((H_DI, 1)), jax.random.key(0), s)
+    res = solve(problem, x_out, jnp.zeros((H_DI, 1)), jax.random.key(0), s, handover)
     assert not bool(res.handover) and 1.0 <= float(res.effective_samples) <= 64
 
 
 def test_error_limit_clips_the_error_seen_by_value_and_lqr():
     problem = double_integrator(u_max=1e3)
     lqr = lqr_at_target(problem)
-    s = mppi.MPPISettings(value_matrix=lqr.P, lqr_gain=lqr.K, error_limit=jnp.array([0.5, jnp.inf]))
+    limit = jnp.array([0.5, jnp.inf])
+    handover = LQRHandover(gain=lqr.K, value_matrix=lqr.P, level=1.0, error_limit=limit)
+    cost = ValueTerminal(problem.cost, value_matrix=lqr.P, error_limit=limit)
     far, edge = jnp.array([40.0, 0.3]), jnp.array([0.5, 0.3])
-    np.testing.assert_array_equal(mppi.error(problem, s, far), edge)
-    assert float(mppi.value(problem, s, far)) == pytest.approx(float(edge @ lqr.P @ edge))
+    np.testing.assert_array_equal(handover.error(problem, far), edge)
+    np.testing.assert_array_equal(error_of(cost, far, limit), edge)
+    assert float(cost.value(far)) == pytest.approx(float(edge @ lqr.P @ edge))
 
 
 def test_region_level_matches_the_known_region_of_a_scalar_unstable_system():
@@ -430,11 +421,11 @@ def test_region_level_matches_the_known_region_of_a_scalar_unstable_system():
 def test_energy_shaping_adds_the_squared_energy_error(pendulum_problem):
     x = jnp.array([0.1, 0.5, 2.0, -1.0, 2.5, 0.3])
     u = jnp.array([1.5])
-    s = mppi.MPPISettings(energy_shaping=True, energy_weight=7.0)
     model = pendulum_problem.dynamics.system
+    cost = EnergyShaped(pendulum_problem.cost, model, weight=7.0)
     E_err = float(model.energy(x) - model.energy(jnp.zeros(6)))
     expected = float(pendulum_problem.cost.stage(x, u)) + 7.0 * E_err**2
-    assert float(mppi.stage_cost(pendulum_problem, s, x, u)) == pytest.approx(expected)
+    assert float(cost.stage(x, u)) == pytest.approx(expected)
     assert E_err < 0.0  # below the upright energy
 
 
@@ -444,23 +435,38 @@ def test_paper_preset_mppi_is_the_papers():
     s = ctrl.settings
     assert (s.samples, s.iterations, ctrl.problem.horizon) == (100, 1, 10)
     assert (s.sigma, s.temperature, s.control_cost) == (80.0, 0.1, 1.0)
-    assert not (s.keep_nominal or s.relative_temperature or s.handover or s.energy_shaping)
-    assert s.value_matrix is None and s.noise_smoothing == 0.0 and s.sigma_decay == 1.0
+    assert not (s.keep_nominal or s.relative_temperature or ctrl.feedback)
+    assert type(ctrl.problem.cost) is TrackingCost  # no energy shaping, no value term
+    assert s.noise_smoothing == 0.0 and s.sigma_decay == 1.0
     assert np.isinf(float(ctrl.problem.bound[0]))
 
 
 def test_default_preset_builds_the_lqr_assisted_mppi():
     config = apply_overrides(get_preset("default"), {"controller": "mppi"})
     ctrl = build_controller(config)
-    s = ctrl.settings
-    assert s.handover and s.energy_shaping and s.keep_nominal
-    assert s.value_matrix.shape == (6, 6) and s.lqr_gain.shape == (1, 6)
-    assert np.all(np.linalg.eigvalsh(np.asarray(s.value_matrix)) > 0)
+    s, handover, cost = ctrl.settings, ctrl.feedback, ctrl.problem.cost
+    assert isinstance(handover, LQRHandover) and isinstance(cost, EnergyShaped) and s.keep_nominal
+    assert handover.value_matrix.shape == (6, 6) and handover.gain.shape == (1, 6)
+    assert np.all(np.linalg.eigvalsh(np.asarray(handover.value_matrix)) > 0)
+    assert cost.cost.value_matrix is handover.value_matrix  # the value term's
     assert ctrl.problem.horizon == config.mppi.horizon
-    assert ctrl.problem.dynamics.substeps == 1 and s.error_limit is None
-    np.testing.assert_array_equal(s.region_limit[:2], [0.2, 0.3])
+    assert ctrl.problem.dynamics.substeps == 1 and handover.error_limit is None
+    np.testing.assert_array_equal(handover.region_limit[:2], [0.2, 0.3])
     substeps = apply_overrides(config, {"mppi.model_substeps": 3})
     assert build_controller(substeps).problem.dynamics.substeps == 3
+
+
+def test_estimated_parameters_reach_the_energy_shaping_model():
+    """A Kalman filter's parameter estimates scale the model wherever the controller's
+    problem holds it: the dynamics and the energy shaping's model."""
+    from swingup.control.estimation import with_parameters
+
+    ctrl = build_controller(apply_overrides(get_preset("default"), {"controller": "mppi"}))
+    scaled = with_parameters(ctrl, ("m0", "L1"), jnp.log(jnp.array([2.0, 0.5])))
+    for model in (scaled.problem.dynamics.system, scaled.problem.cost.model):
+        assert float(model.m0) == pytest.approx(2.0 * ctrl.problem.dynamics.system.m0)
+        assert float(model.L1) == pytest.approx(0.5 * ctrl.problem.dynamics.system.L1)
+    assert scaled.feedback is ctrl.feedback
 
 
 @pytest.mark.parametrize(
@@ -511,9 +517,7 @@ def test_chunked_rollouts_equal_the_whole_batch(pendulum_problem, samples):
     us = jnp.linspace(-20.0, 20.0, 10)[:, None]
     weights = jnp.linspace(1.0, 2.0, 10)[:, None]
     s = mppi.MPPISettings()
-    costs, sums, applied = mppi.rollout_costs(
-        pendulum_problem, s, x0, us, eps.swapaxes(0, 1), weights
-    )
+    costs, sums, applied = mppi.rollout_costs(pendulum_problem, x0, us, eps.swapaxes(0, 1), weights)
     assert applied is None  # without hand-over the applied controls are the samples
     vs = pendulum_problem.clip(us[None] + eps)
     np.testing.assert_allclose(sums, jnp.einsum("hm,khm->k", weights, vs - us[None]), rtol=1e-12)
@@ -523,10 +527,8 @@ def test_chunked_rollouts_equal_the_whole_batch(pendulum_problem, samples):
     for a, b in zip(chunked, (costs, vs), strict=True):
         assert a.shape == b.shape
         np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-9)
-    blocks = mppi.to_blocks(eps, 128)
-    b_costs, b_sums, _ = mppi.block_rollouts(
-        pendulum_problem, replace(s, rollout_chunk=128), x0, us, blocks, weights
-    )
+    blocks = mppi_noise.to_blocks(eps, 128)
+    b_costs, b_sums, _ = mppi.block_rollouts(pendulum_problem, x0, us, blocks, weights)
     np.testing.assert_allclose(b_costs.reshape(-1)[:samples], costs, rtol=1e-10, atol=1e-9)
     np.testing.assert_allclose(b_sums.reshape(-1)[:samples], sums, rtol=1e-12, atol=1e-9)
 
@@ -534,13 +536,13 @@ def test_chunked_rollouts_equal_the_whole_batch(pendulum_problem, samples):
 def test_block_layout_round_trip():
     """Sample k is block k // C, column k % C; the padding of the last block is zeros."""
     a = jnp.arange(7 * 3 * 2.0).reshape(7, 3, 2)
-    blocks = mppi.to_blocks(a, 3)
+    blocks = mppi_noise.to_blocks(a, 3)
     assert blocks.shape == (3, 3, 3, 2)
     np.testing.assert_array_equal(blocks[1, :, 2], a[5])
     np.testing.assert_array_equal(blocks[2, :, 1:], 0.0)
-    np.testing.assert_array_equal(mppi.to_samples(blocks, 7), a)
-    assert mppi.block_shape(mppi.MPPISettings(samples=7, rollout_chunk=3)) == (3, 3)
-    assert mppi.block_shape(mppi.MPPISettings(samples=7, rollout_chunk=256)) == (1, 7)
+    np.testing.assert_array_equal(mppi_noise.to_samples(blocks, 7), a)
+    assert mppi_noise.block_shape(mppi.MPPISettings(samples=7, rollout_chunk=3)) == (3, 3)
+    assert mppi_noise.block_shape(mppi.MPPISettings(samples=7, rollout_chunk=256)) == (1, 7)
 
 
 def test_automatic_block_size_follows_the_backend(monkeypatch):
@@ -548,10 +550,10 @@ def test_automatic_block_size_follows_the_backend(monkeypatch):
     block of all K samples on another backend."""
     s = mppi.MPPISettings(samples=1000)
     assert s.rollout_chunk == 0
-    assert mppi.block_shape(s) == (4, mppi.CPU_BLOCK)
+    assert mppi_noise.block_shape(s) == (4, mppi_noise.CPU_BLOCK)
     monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
-    assert mppi.block_shape(s) == (1, 1000)
-    assert mppi.block_shape(replace(s, rollout_chunk=300)) == (4, 300)
+    assert mppi_noise.block_shape(s) == (1, 1000)
+    assert mppi_noise.block_shape(replace(s, rollout_chunk=300)) == (4, 300)
 
 
 def test_block_size_changes_only_the_speed(pendulum_problem):
@@ -597,7 +599,7 @@ def test_padded_blocks_get_no_weight(pendulum_problem):
         pendulum_problem,
         x0,
         jnp.zeros((10, 1)),
-        mppi.to_blocks(eps, 128),
+        mppi_noise.to_blocks(eps, 128),
         jnp.array([80.0]),
         s,
         300,
@@ -614,11 +616,11 @@ def test_noise_filter_branches_on_a_constant_or_traced_beta():
     key, sigma = jax.random.key(3), jnp.ones(1)
     for beta in (0.0, 0.8):
         s = mppi.MPPISettings(samples=64, noise_smoothing=beta)
-        draw = jax.jit(lambda k, s=s: mppi.block_noise(k, s, 12, sigma))
+        draw = jax.jit(lambda k, s=s: mppi_noise.block_noise(k, s, 12, sigma))
         hlo = draw.lower(key).compile().as_text()
         assert ("conditional(" in hlo) == (beta != 0.0)
         traced = jax.jit(
-            lambda k, b, s=s: mppi.block_noise(k, replace(s, noise_smoothing=b), 12, sigma)
+            lambda k, b, s=s: mppi_noise.block_noise(k, replace(s, noise_smoothing=b), 12, sigma)
         )
         np.testing.assert_allclose(draw(key), traced(key, beta), rtol=1e-15, atol=1e-15)
     # in a compiled controller's step too, also in float32, whose settings solve casts
@@ -640,7 +642,7 @@ def test_noise_is_standard_normal_scaled_and_filtered():
     flat = mppi.sample_noise(key, s, (100, 10, 1), 2.0)
     words = threefry.key_words(key)
     blocks = 2.0 * threefry.standard_normal(words, (1, 10, 100, 1), "float64")  # time-major
-    np.testing.assert_array_equal(flat, mppi.to_samples(blocks, 100))
+    np.testing.assert_array_equal(flat, mppi_noise.to_samples(blocks, 100))
     noise = np.asarray(mppi.sample_noise(key, s, (1000, 50, 2), jnp.float32(1.0)))
     assert noise.shape == (1000, 50, 2) and noise.dtype == np.float32
     n = noise.size  # 1e5: thresholds at 5 standard errors

@@ -15,12 +15,24 @@ Running cost ``stage(x, u) = state + control + angle_cos + cart_wall``; terminal
 data, so a weight sweep never recompiles -- except that ``angle_cos=None`` (no angle
 feature, what ``build_cost`` makes of all-zero weights) and an array are two structures.
 ``terms(x, u)`` returns each named term, for logging and plots.
+
+Terms that wrap any cost (``stage(x, u)``, ``terminal(x)``; the wrapped cost's ``target``
+x* and ``angle_indices`` pass through, ``target_of``, ``error_of``):
+
+- ``EnergyShaped``: running cost ``stage(x, u) + weight (E(x) - E(x*))^2`` with a model's
+  ``energy`` E: guidance towards the target's energy for horizons too short to see the
+  top from the bottom (zero to 4th order at the target).
+- ``ValueTerminal``: terminal cost ``terminal_weight terminal(x) + value_weight V(x)``,
+  ``V(x) = dx^T P dx`` (``value_matrix`` P; ``dx`` the error to x*, clipped to
+  ``+-error_limit`` if given), e.g. the Riccati value of the LQR at the target from
+  ``swingup.solvers.lqr_terminal``; without P only the scaled terminal.
 """
 
 from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -28,6 +40,7 @@ import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
 from swingup.errors import ConfigError
+from swingup.pytree import checked_dataclass, concrete
 from swingup.systems.trig import sincos
 
 
@@ -132,3 +145,109 @@ class TrackingCost:
     def terminal(self, x: jax.Array) -> jax.Array:
         """Terminal cost l_N(x) = terminal_scale * (all terms but the control term)."""
         return self.terminal_scale * sum(self.terms(x, None).values())
+
+
+def target_of(cost, n: int, dtype=float) -> jax.Array:
+    """The target state (n,) of ``cost`` (zeros of ``dtype`` when it has none).  A floating
+    target keeps its dtype: a float32 solve's problem is cast, and a float64 target
+    would widen every sample's error to float64."""
+    target = getattr(cost, "target", None)
+    if target is None:
+        return jnp.zeros(n, dtype)
+    target = jnp.asarray(target)
+    return target if jnp.issubdtype(target.dtype, jnp.floating) else target.astype(dtype)
+
+
+def error_of(cost, x: jax.Array, limit: jax.Array | None = None) -> jax.Array:
+    """``x - x*`` (n,) with the cost's angle entries wrapped to [-pi, pi) (plain difference
+    if the cost declares no angles), clipped to ``+-limit`` (n,) when given (e.g. a
+    far-away cart counts as ``limit`` away)."""
+    angles = tuple(getattr(cost, "angle_indices", ()))
+    dx = state_error(x, target_of(cost, x.shape[0], x.dtype), angles)
+    return dx if limit is None else jnp.clip(dx, -limit, limit)
+
+
+def check_nonnegative(owner: str, **weights) -> None:
+    """ConfigError unless every concrete weight is finite and >= 0."""
+    for name, weight in weights.items():
+        value = concrete(weight)
+        if value is not None and not np.all(np.isfinite(value) & (value >= 0)):
+            raise ConfigError(f"{owner} {name} must be finite and >= 0, got {value.tolist()}")
+
+
+@dataclass(frozen=True)
+class _Wrapping:
+    """A cost around ``cost``: the target, angles and dimension check are the wrapped
+    cost's."""
+
+    cost: Any
+
+    @property
+    def target(self) -> jax.Array | None:
+        return getattr(self.cost, "target", None)
+
+    @property
+    def angle_indices(self) -> tuple[int, ...]:
+        return tuple(getattr(self.cost, "angle_indices", ()))
+
+    def check_dimensions(self, n: int, m: int) -> None:
+        check = getattr(self.cost, "check_dimensions", None)
+        if check is not None:
+            check(n, m)
+
+
+@checked_dataclass
+@dataclass(frozen=True)
+class EnergyShaped(_Wrapping):
+    """``cost`` with the running term ``weight (E(x) - E(x*))^2``; ``model`` has
+    ``energy(x) -> ()`` (e.g. the problem's ``dynamics.system``)."""
+
+    model: Any
+    weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not hasattr(self.model, "energy"):
+            raise ConfigError("energy shaping needs a model with an energy(x) method")
+        check_nonnegative("energy shaping", weight=self.weight)
+
+    def energy_error(self, x: jax.Array) -> jax.Array:
+        """``E(x) - E(x*)`` for a state ``x`` (n,)."""
+        energy = self.model.energy
+        return energy(x) - energy(target_of(self.cost, x.shape[0], x.dtype))
+
+    def stage(self, x: jax.Array, u: jax.Array) -> jax.Array:
+        return self.cost.stage(x, u) + self.weight * self.energy_error(x) ** 2
+
+    def terminal(self, x: jax.Array) -> jax.Array:
+        return self.cost.terminal(x)
+
+
+@checked_dataclass
+@dataclass(frozen=True)
+class ValueTerminal(_Wrapping):
+    """``cost`` with the terminal cost ``terminal_weight l_N(x) + value_weight dx^T P dx``:
+    ``value_matrix`` P (n, n) (None: no value term), ``error_limit`` (n,) or None."""
+
+    value_matrix: jax.Array | None = None
+    value_weight: float = 1.0
+    terminal_weight: float = 1.0
+    error_limit: jax.Array | None = None
+
+    def __post_init__(self) -> None:
+        weights = dict(terminal_weight=self.terminal_weight, value_weight=self.value_weight)
+        check_nonnegative("value terminal", **weights)
+
+    def value(self, x: jax.Array) -> jax.Array:
+        """``V(x) = dx^T P dx`` with ``dx`` the error to the target, clipped to
+        ``+-error_limit``."""
+        dx = error_of(self.cost, x, self.error_limit)
+        return dx @ self.value_matrix @ dx
+
+    def stage(self, x: jax.Array, u: jax.Array) -> jax.Array:
+        return self.cost.stage(x, u)
+
+    def terminal(self, x: jax.Array) -> jax.Array:
+        cost = self.terminal_weight * self.cost.terminal(x)
+        if self.value_matrix is not None:
+            cost = cost + self.value_weight * self.value(x)
+        return cost

@@ -46,7 +46,7 @@ from swingup.app import build_controller, build_plant, get_preset
 from swingup.app.config import apply_overrides
 from swingup.errors import ConfigError
 from swingup.sim import simulate, simulate_many, simulate_timed
-from swingup.solvers import ddp, mppi
+from swingup.solvers import ddp, mppi, mppi_noise
 
 F32 = {"mppi.dtype": "float32"}
 CASES = {
@@ -147,9 +147,9 @@ def _mppi_breakdown(problem, settings, x0, us, calls) -> dict:
     H, m = us.shape
     sigma = jnp.broadcast_to(jnp.asarray(s.sigma, x0.dtype), (m,))
     key = jax.random.key(1)
-    noise = jax.jit(lambda k, sig: mppi.block_noise(k, s, H, sig))
+    noise = jax.jit(lambda k, sig: mppi_noise.block_noise(k, s, H, sig))
     eps = noise(key, sigma)
-    roll = jax.jit(lambda p, e: mppi.block_rollouts(p, s, x0, us, e, us / sigma**2))
+    roll = jax.jit(lambda p, e: mppi.block_rollouts(p, x0, us, e, us / sigma**2))
     upd = jax.jit(lambda p, e: mppi.block_update(p, x0, us, e, sigma, s, s.samples))
     return {
         "sampling": median_ms(noise, key, sigma, calls=calls),

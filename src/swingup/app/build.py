@@ -98,6 +98,8 @@ def build_controller(config: Config) -> DDPController | MPPIController:
         import dataclasses
         import math
 
+        from swingup.control import LQRHandover
+        from swingup.costs import EnergyShaped, ValueTerminal, check_nonnegative
         from swingup.errors import ConfigError
         from swingup.solvers.lqr_terminal import configured_lqr
 
@@ -129,8 +131,6 @@ def build_controller(config: Config) -> DDPController | MPPIController:
             iterations=s.iterations,
             keep_nominal=s.keep_nominal,
             relative_temperature=s.relative_temperature,
-            handover=s.handover,
-            energy_shaping=s.energy_weight > 0.0,
             rollout_chunk=s.rollout_chunk,
             dtype=s.dtype,
             sigma=s.sigma,
@@ -138,21 +138,31 @@ def build_controller(config: Config) -> DDPController | MPPIController:
             noise_smoothing=s.noise_smoothing,
             sigma_decay=s.sigma_decay,
             control_cost=s.control_cost,
+        )
+        check_nonnegative(
+            "MPPI",
             cost_terminal_weight=s.cost_terminal_weight,
             value_weight=s.value_weight,
             handover_level=s.handover_level,
             energy_weight=s.energy_weight,
-            value_matrix=value_matrix,
-            lqr_gain=gain,
-            error_limit=error_limit,
-            region_limit=region_limit,
         )
+        cost, feedback = problem.cost, None
+        if value_matrix is not None or s.cost_terminal_weight != 1.0:
+            cost = ValueTerminal(
+                cost, value_matrix, s.value_weight, s.cost_terminal_weight, error_limit
+            )
+        if s.energy_weight > 0.0:
+            cost = EnergyShaped(cost, problem.dynamics.system, s.energy_weight)
+        if s.handover:
+            feedback = LQRHandover(gain, value_matrix, s.handover_level, error_limit, region_limit)
         if s.threads > 1 and _has_observer(config):
             raise ConfigError(
                 "mppi.threads > 1 runs only without a state observer (observer_noise 0 and "
                 "observer_gain 1): the observed controller's step is one program"
             )
-        return _observed(config, MPPIController(problem, settings, threads=s.threads))
+        problem = dataclasses.replace(problem, cost=cost)
+        controller = MPPIController(problem, settings, threads=s.threads, feedback=feedback)
+        return _observed(config, controller)
     settings = ddp_settings(config, second_order=config.controller == "ddp")
     return _observed(
         config,

@@ -1,6 +1,7 @@
 """Controllers: ``init(x0, key) -> state``; ``step(x, state) -> (u, state, info)``."""
 
 from swingup.control.estimation import KalmanObserved, Observed
+from swingup.control.handover import LQRHandover
 from swingup.control.mpc import (
     DDPController,
     MPPIController,
@@ -12,6 +13,7 @@ from swingup.control.mpc import (
 __all__ = [
     "DDPController",
     "KalmanObserved",
+    "LQRHandover",
     "MPPIController",
     "Observed",
     "PlanState",

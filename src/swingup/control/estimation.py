@@ -70,16 +70,19 @@ def _concrete(value) -> bool:
 
 def with_parameters(controller, names: tuple[str, ...], log_scales: jax.Array):
     """``controller`` whose model (``controller.problem.dynamics.system``) has each named
-    parameter multiplied by ``exp(log_scale)``."""
+    parameter multiplied by ``exp(log_scale)``, wherever its problem holds the model (the
+    dynamics, a cost term such as ``swingup.costs.EnergyShaped``)."""
     if not names:
         return controller
-    dynamics = controller.problem.dynamics
-    system = dynamics.system
-    scaled = {n: getattr(system, n) * jnp.exp(s) for n, s in zip(names, log_scales, strict=True)}
-    system = dataclasses.replace(system, **scaled)
-    problem = dataclasses.replace(
-        controller.problem, dynamics=dataclasses.replace(dynamics, system=system)
-    )
+    model = type(controller.problem.dynamics.system)
+
+    def scaled(node):
+        if not isinstance(node, model):
+            return node
+        factors = zip(names, log_scales, strict=True)
+        return dataclasses.replace(node, **{n: getattr(node, n) * jnp.exp(s) for n, s in factors})
+
+    problem = jax.tree.map(scaled, controller.problem, is_leaf=lambda n: isinstance(n, model))
     return dataclasses.replace(controller, problem=problem)
 
 

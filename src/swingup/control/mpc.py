@@ -6,7 +6,9 @@ A controller is a pytree with two pure methods:
     cstate = controller.init(x0, key)
     u, cstate, info = controller.step(x, cstate)
 
-so a whole closed loop can run inside ``lax.scan`` and be ``vmap``-ed.  The plan is warm-
+so a whole closed loop can run inside ``lax.scan`` and be ``vmap``-ed, and optionally
+``compile_step(x0, key)``, its own step for a real-time loop (``swingup.control.realtime``;
+MPPI's runs its samples on several threads).  The plan is warm-
 started by shifting it one step (``warm_start="shift"``, the default), or — as the paper
 authors' code did — replaced by a fresh random sequence uniform in [-init_scale,
 init_scale] at every step (``warm_start="random"``).  Step 0 always starts from such a
@@ -25,13 +27,16 @@ accepted; ``status`` in the step info reports it, and ``swingup sweep`` counts s
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
-from typing import ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from swingup.control.realtime import CompiledStep
+from swingup.control.threaded import ThreadedMPPIStep, parts_of
 from swingup.errors import ConfigError
 from swingup.problem import Problem
 from swingup.pytree import checked_dataclass, concrete
@@ -156,14 +161,17 @@ class DDPController:
 class MPPIController:
     """MPPI inside receding-horizon MPC, nominal plan shifted between steps.
 
-    ``threads`` > 1 spreads the blocks of samples over that many host threads in the
-    real-time step (``swingup.control.threaded``, through ``realtime.compile_step``); the
-    numbers are the same as with one.  ``step`` itself is one program, as in ``simulate``.
+    ``feedback`` (optional) joins every solve (``mppi.solve``): e.g. the LQR hand-over
+    near the target, ``swingup.control.handover.LQRHandover``.  ``threads`` > 1 spreads
+    the blocks of samples over that many host threads in the real-time step
+    (``compile_step``, ``swingup.control.threaded``); the numbers are the same as with
+    one.  ``step`` itself is one program, as in ``simulate``.
     """
 
     problem: Problem
     settings: mppi.MPPISettings = mppi.MPPISettings()
     threads: int = field(default=1, metadata=dict(static=True))
+    feedback: Any = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.threads, int) and self.threads >= 1):
@@ -172,12 +180,6 @@ class MPPIController:
             raise ConfigError(
                 f"MPPIController needs mppi.MPPISettings, got {type(self.settings).__name__}"
             )
-        system = getattr(self.problem.dynamics, "system", None)
-        if self.settings.energy_shaping and not hasattr(system, "energy"):
-            raise ConfigError(
-                "MPPI energy_shaping needs a model (problem.dynamics.system) with an "
-                "energy(x) method"
-            )
 
     def init(self, x0: jax.Array, key: jax.Array) -> PlanState:
         us = jnp.zeros((self.problem.horizon, self.problem.control_dim))
@@ -185,7 +187,8 @@ class MPPIController:
 
     def step(self, x: jax.Array, state: PlanState):
         key, sub = jax.random.split(state.key)
-        return self.conclude(state, key, mppi.solve(self.problem, x, state.us, sub, self.settings))
+        res = mppi.solve(self.problem, x, state.us, sub, self.settings, self.feedback)
+        return self.conclude(state, key, res)
 
     def conclude(self, state: PlanState, key: jax.Array, res: mppi.MPPIResult):
         """``(u, next state, info)`` of the step whose solve gave ``res`` (float64), ``key``
@@ -197,3 +200,11 @@ class MPPIController:
         iterations = jnp.asarray(self.settings.iterations)
         info = StepInfo(res.cost, iterations, res.status, fallback, res.effective_samples)
         return u, new, info
+
+    def compile_step(self, x0: jax.Array, key: jax.Array):
+        """The step for a real-time loop (``swingup.control.realtime.compile_step``): a
+        ``ThreadedMPPIStep`` where ``threads`` > 1 and the samples make more than one
+        block, else the ``CompiledStep`` of the one-thread controller (one program)."""
+        if parts_of(self)[0] > 1:
+            return ThreadedMPPIStep(self, x0, key)
+        return CompiledStep(dataclasses.replace(self, threads=1), x0, key)

@@ -42,7 +42,6 @@ PRNG keys (carried as their raw ``uint32`` data); 64-bit integers must stay belo
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import re
 import time
@@ -55,7 +54,6 @@ import jax.extend
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.control.mpc import StepInfo
 from swingup.errors import ConfigError
 
 #: XLA passes no compiled step runs: keep loop-invariant work inside the single kernel.
@@ -263,17 +261,11 @@ def _checked_state(x, dim: int, name: str = "state"):
 
 
 def compile_step(controller: Any, x0: jax.Array, key: jax.Array):
-    """``controller``'s step for a real-time loop: a ``ThreadedMPPIStep`` for an MPPI
-    controller with ``threads`` > 1 whose samples make more than one block
-    (``swingup.control.threaded``), else a ``CompiledStep``."""
-    from swingup.control.mpc import MPPIController
-    from swingup.control.threaded import ThreadedMPPIStep, parts_of
-
-    if isinstance(controller, MPPIController):
-        if parts_of(controller)[0] > 1:
-            return ThreadedMPPIStep(controller, x0, key)
-        controller = dataclasses.replace(controller, threads=1)  # the same program
-    return CompiledStep(controller, x0, key)
+    """``controller``'s step for a real-time loop: the one the controller supplies (its
+    ``compile_step(x0, key)``, e.g. MPPI's samples on several threads), else a
+    ``CompiledStep``."""
+    own = getattr(controller, "compile_step", None)
+    return CompiledStep(controller, x0, key) if own is None else own(x0, key)
 
 
 class CompiledStep:
@@ -321,7 +313,7 @@ class CompiledStep:
         return self._host.unpack_host(self._last)[0]
 
     @property
-    def info(self) -> StepInfo:
+    def info(self) -> Any:
         return self._host.unpack_host(self._last)[1]
 
     @property

@@ -3,14 +3,15 @@
 XLA:CPU runs a program's loops on one core: MPPI's rollouts, a loop over blocks of
 samples around a loop over time, use one core however many the machine has (only the
 draw of the noise, one flat loop, is split over the cores).  ``ThreadedMPPIStep`` runs
-the B blocks of samples (``mppi.block_shape``) as at most ``threads`` parts of equal size, each
-drawn and rolled out by a call of one compiled program (``mppi.sample_blocks`` of its
-block range) on its own host thread; JAX releases the GIL while a program runs, so the
-parts run at once.  One more program weighs all parts (``mppi.weigh``) and, after the
-last of ``iterations`` updates, ends the step as ``MPPIController.step`` does.
+the B blocks of samples (``mppi_noise.block_shape``) as at most ``threads`` parts of
+equal size, each drawn and rolled out by a call of one compiled program
+(``mppi.sample_blocks`` of its block range) on its own host thread; JAX releases the
+GIL while a program runs, so the parts run at once.  One more program weighs all parts
+(``mppi.weigh``) and, after the last of ``iterations`` updates, ends the step as
+``MPPIController.step`` does.  ``MPPIController.compile_step`` makes this step.
 
 The numbers are those of the one-program step: the noise of each sample depends on the
-key and its index only (``mppi._counters``), each part's rollouts are the same
+key and its index only (``mppi_noise._counters``), each part's rollouts are the same
 arithmetic, and the weights and the update are computed over all samples at once, in
 the same order.  Where B is not a multiple of the part size, the last part draws fewer
 than a part's blocks of padding (weight 0).  Closed loops of the `paper` and `default`
@@ -23,7 +24,7 @@ H = 50, float32 on two cores: 0.65x the time of one thread, K = 1024 0.99x
 (benchmarks/RESULTS.md, session 15).
 
 A step costs ``iterations`` x (one call per part, at once, + one call), one call more with
-``handover`` (the region test, as the one-program step skips the sampling inside the
+a ``feedback`` (the region test, as the one-program step skips the sampling inside the
 region), each call some 10-20 us of dispatch.  At K = 4096 (0.92 ms a step, profiled):
 handing the part to the worker 0.017 ms, the two parts 0.75 ms at once (as long as one
 alone), waiting for the worker's 0.05 ms more, the weighing and the end of the step
@@ -40,7 +41,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.control.mpc import MPPIController, PlanState
 from swingup.control.realtime import (
     CompiledStep,
     Packing,
@@ -49,7 +49,7 @@ from swingup.control.realtime import (
     in_one_loop,
     program_key,
 )
-from swingup.solvers import mppi
+from swingup.solvers import mppi, mppi_noise
 
 
 class _Worker:
@@ -97,10 +97,10 @@ def workers(count: int) -> list[_Worker]:
     return _workers[:count]
 
 
-def parts_of(controller: MPPIController) -> tuple[int, int]:
-    """(parts, blocks per part): the B blocks of samples in at most ``threads`` parts of
-    equal size, the last one padded."""
-    blocks, _ = mppi.block_shape(controller.settings)
+def parts_of(controller) -> tuple[int, int]:
+    """(parts, blocks per part): the B blocks of samples of an ``MPPIController`` in at
+    most ``threads`` parts of equal size, the last one padded."""
+    blocks, _ = mppi_noise.block_shape(controller.settings)
     per = -(-blocks // min(controller.threads, blocks))
     return -(-blocks // per), per
 
@@ -110,13 +110,15 @@ class _Programs:
     step's carry vector (``realtime.Packing`` of (u, info, controller state)) as
     ``CompiledStep``'s program does, and those that end the step return the next one."""
 
-    def __init__(self, controller: MPPIController, x0: jax.Array, state: PlanState):
+    def __init__(self, controller, x0: jax.Array, state):
         t0 = time.perf_counter()
-        problem, s = controller.problem, controller.settings
+        problem, s, feedback = controller.problem, controller.settings, controller.feedback
         parts, per = parts_of(controller)
         u, _, info = jax.eval_shape(controller.step, x0, state)
         carry = Packing((u, info, state))
         self.carry, self.outputs = carry, (u, info)
+
+        wf = mppi.in_work_dtype(s, feedback)  # the feedback in work precision
 
         def work(x, state, us, i):
             """Problem, settings, state, plan and sigma of update ``i`` in work precision:
@@ -132,7 +134,7 @@ class _Programs:
             wp, ws, wx, wus, sigma = work(x, state, us, i)
             keys = jax.random.split(jax.random.split(state.key)[1], s.iterations)
             sigma_i = sigma * ws.sigma_decay**i
-            return mppi.sample_blocks(wp, ws, wx, wus, keys[i], sigma_i, first, per)
+            return mppi.sample_blocks(wp, ws, wx, wus, keys[i], sigma_i, first, per, wf)
 
         def merge(x, vector, us, i, rolled):
             """The plan (float64) after update ``i`` from the parts ``rolled``."""
@@ -142,8 +144,8 @@ class _Programs:
         def end(x, state, wus, effective_samples, best, inside):
             """The next carry vector after the solve that ends with the plan ``wus`` (work
             precision), as ``MPPIController.step`` ends."""
-            wp, ws, wx, _ = mppi.in_work_precision(problem, s, x, state.us)
-            res = mppi.finish(wp, ws, wx, wus, effective_samples, best, inside)
+            wp, _, wx, _ = mppi.in_work_precision(problem, s, x, state.us)
+            res = mppi.finish(wp, wx, wus, effective_samples, best, inside, wf)
             key = jax.random.split(state.key)[0]
             u, new_state, info = controller.conclude(state, key, mppi.in_float64(res))
             return carry.pack((u, info, new_state))
@@ -156,17 +158,17 @@ class _Programs:
             return end(x, state, new_us, ess, best, jnp.asarray(False))
 
         def handed_over(x, vector):
-            """The step inside the hand-over region: no sampling."""
+            """The step where the feedback takes over: no sampling."""
             state = carry.unpack(vector)[2]
             nan = jnp.asarray(jnp.nan)
             return end(x, state, work(x, state, state.us, 0)[3], nan, nan, jnp.asarray(True))
 
         def in_region(x, vector):
-            """Whether ``x`` is in the hand-over region.  This program's rounding may
+            """Whether the feedback takes over at ``x``.  This program's rounding may
             differ from the one-program step's test: a state on the region's boundary
             could be handed over by one and not by the other."""
-            wp, ws, wx, _ = mppi.in_work_precision(problem, s, x, carry.unpack(vector)[2].us)
-            return mppi.in_region(wp, ws, wx)
+            wp, _, wx, _ = mppi.in_work_precision(problem, s, x, carry.unpack(vector)[2].us)
+            return wf.takes_over(wp, wx)
 
         options = compiler_options(controller)
 
@@ -183,7 +185,7 @@ class _Programs:
         self.merge, self.in_region, self.handed_over = None, None, None
         if s.iterations > 1:
             self.merge = compiled(merge, x0, vector, self.no_plan, index, rolled)
-        if s.handover:
+        if feedback is not None:
             self.in_region = compiled(in_region, x0, vector)
             self.handed_over = compiled(handed_over, x0, vector, donate=1)
         self.firsts = [np.uint32(p * per) for p in range(parts)]  # each part's first block
@@ -196,7 +198,7 @@ class ThreadedMPPIStep(CompiledStep):
     ``controller.threads`` host threads; ``realtime.CompiledStep``'s interface (``info``,
     ``state``, ``compile_time``, ``from_cache``)."""
 
-    def _compile(self, controller: MPPIController, x0: jax.Array, state: PlanState):
+    def _compile(self, controller, x0: jax.Array, state):
         key = ("threaded", *program_key(controller, x0, state))
         return cached(key, lambda: _Programs(controller, x0, state))
 

@@ -20,7 +20,7 @@ problem's own ``dynamics.step`` and ``cost.stage``.
 Example
 -------
 >>> lqr = lqr_at_target(problem)  # doctest: +SKIP
->>> u = u_ref - lqr.K @ error_of(problem, x)  # doctest: +SKIP
+>>> u = u_ref - lqr.K @ error_of(problem.cost, x)  # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from swingup.costs import state_error
+from swingup.costs import error_of, target_of
 from swingup.errors import ConfigError
 
 
@@ -44,24 +44,6 @@ class TargetLQR(NamedTuple):
     Q: jax.Array  # (n, n)
     R: jax.Array  # (m, m)
     residual: jax.Array  # () relative Riccati residual at the returned P
-
-
-def target_of(problem, dtype=float) -> jax.Array:
-    """The cost's target state (zeros of ``dtype`` when the cost has none).  A floating
-    target keeps its dtype: a float32 solve's problem is cast, and a float64 target
-    would widen every sample's error to float64."""
-    target = getattr(problem.cost, "target", None)
-    if target is None:
-        return jnp.zeros(problem.state_dim, dtype)
-    target = jnp.asarray(target)
-    return target if jnp.issubdtype(target.dtype, jnp.floating) else target.astype(dtype)
-
-
-def error_of(problem, x: jax.Array) -> jax.Array:
-    """``x - x*`` with the cost's angle entries wrapped to [-pi, pi) (plain difference if the
-    cost declares no angles)."""
-    angles = tuple(getattr(problem.cost, "angle_indices", ()))
-    return state_error(x, target_of(problem, x.dtype), angles)
 
 
 def linearize(problem, x_ref: jax.Array, u_ref: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -114,7 +96,7 @@ def lqr_at_target(problem, u_ref: jax.Array | None = None, Q=None, R=None) -> Ta
     limit).  The target must be an equilibrium of the discrete dynamics at ``u_ref``.
     Jitted (the problem's data are traced).
     """
-    x_ref = target_of(problem)
+    x_ref = target_of(problem.cost, problem.state_dim)
     m = problem.control_dim
     u_ref = jnp.zeros(m) if u_ref is None else jnp.asarray(u_ref, dtype=float)
     A, B = linearize(problem, x_ref, u_ref)
@@ -141,18 +123,17 @@ def region_level(
     ``V < 0.01 c`` at the end).  Geometric bisection over ``level_range``.  A sampled
     estimate of the region of attraction, not a certificate: use a safety factor.
     ``error_limit`` (n,), if given, clips the error seen by the feedback and the final
-    test (as ``swingup.solvers.mppi`` does); the starting states still lie on the ellipsoid
+    test (as ``swingup.control.handover`` does); the starting states still lie on the ellipsoid
     of the unclipped error, so states beyond the limits are not sampled."""
     n = problem.state_dim
     L = jnp.linalg.cholesky(lqr.P)
     z = jax.random.normal(key, (samples, n))
     z = z / jnp.linalg.norm(z, axis=1, keepdims=True)
     directions = jax.scipy.linalg.solve_triangular(L.T, z.T, lower=False).T  # dx^T P dx = 1
-    x_ref = target_of(problem)
+    x_ref = target_of(problem.cost, n)
 
     def err(x):
-        dx = error_of(problem, x)
-        return dx if error_limit is None else jnp.clip(dx, -error_limit, error_limit)
+        return error_of(problem.cost, x, error_limit)
 
     def converges(c):
         def run(d):

@@ -33,28 +33,27 @@ Options beyond the paper, all off by default (the ``paper`` preset is the paper'
   spread of the sample costs C_k (before the control term), which makes lambda scale-free.
 - ``control_cost`` < 1 weakens the control term (with a relative temperature lambda_eff
   is large, and the term's implied penalty lambda_eff / (2 sigma^2) u^2 would dominate).
-- A value function ``V(x) = dx^T P dx`` (``value_matrix`` P; ``dx`` = error to the cost's
-  target with angles wrapped, clipped to ``+-error_limit`` if given), e.g. the Riccati
-  value of the LQR at the target from ``swingup.solvers.lqr_terminal``.  MPPI's terminal
-  cost is ``cost_terminal_weight * l_N(x_H) + value_weight * V(x_H)``.
-- ``handover``: wherever ``V(x) < handover_level`` the linear feedback ``u = clip(-K dx)``
-  (``lqr_gain`` K) acts instead of the sampled control -- at the current state (then the
-  solve draws no samples, returns that policy's rollout as the plan, and reports ESS NaN)
-  and inside every sampled rollout (so the samples are scored by what the hybrid
-  controller would really do once it enters the region).  The plan keeps the applied
-  controls, so it warm-starts MPPI when the state leaves the region.
-- ``energy_shaping``: running cost ``+ energy_weight (E(x) - E(x*))^2`` with the model's
-  ``energy`` (``problem.dynamics.system.energy``): guidance towards the target's energy
-  for horizons too short to see the top from the bottom (zero to 4th order at the target).
+
+A ``feedback`` (optional, any pytree) joins the solve: its ``policy(problem, x, v)``
+replaces the sampled control ``v`` at state ``x`` in every rollout, the samples' and
+the plan's, so the samples are scored by the controls really applied, and the update
+averages those (``eps_k`` = applied - U); where ``takes_over(problem, x0)`` is true at
+the current state, the solve draws no samples and returns the plan rolled out under the
+policy (ESS NaN).  The plan keeps the applied controls, so it warm-starts MPPI once
+the feedback lets go.  ``swingup.control.handover.LQRHandover`` is one: the LQR near the
+target.  The cost is the problem's, whatever it is composed of (``swingup.costs``'
+``EnergyShaped`` and ``ValueTerminal`` add energy shaping and an LQR value).
 
 Layout: ``solve`` keeps the K samples in blocks of C = min(K, ``rollout_chunk``) (0, the
 default: 256 on a CPU, all K on a GPU), time-major inside a block, (B, H, C, m) with
-sample k = b C + c (``block_noise``, ``block_rollouts``, ``block_update``);
-``sample_noise``, ``rollouts`` and ``update`` take and give the sample layout (K, H, m)
-(``to_samples``, ``to_blocks``).
+sample k = b C + c (``swingup.solvers.mppi_noise``; ``block_rollouts``,
+``block_update``); ``sample_noise``, ``rollouts`` and ``update`` take and give the
+sample layout (K, H, m).  ``prepare``, ``sample_blocks``, ``combine`` and ``finish`` are
+the phases of a solve, for a step that runs a range of blocks per program
+(``swingup.control.threaded``).
 
-Every weight, sigma, lambda and matrix is traced data (changing them never recompiles);
-only the sample count, the number of iterations and the boolean switches are static.
+Every sigma and lambda is traced data (changing them never recompiles); only the sample
+count, the number of iterations and the boolean switches are static.
 
 Example
 -------
@@ -64,40 +63,35 @@ Example
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax import lax
 
 from swingup.errors import ConfigError
 from swingup.problem import Problem
 from swingup.pytree import checked_dataclass, concrete, positive_int
-from swingup.solvers import threefry
-from swingup.solvers.lqr_terminal import error_of, target_of
+from swingup.solvers.mppi_noise import block_noise, to_blocks, to_samples
 from swingup.status import Status
 
 
 @checked_dataclass
 @dataclass(frozen=True)
 class MPPISettings:
-    """Sampling settings; shapes and switches static, everything else traced data.
+    """The algorithm's settings (module docstring); shapes and switches static, everything
+    else traced data.
 
-    ``value_matrix`` (n, n) and ``lqr_gain`` (m, n) are optional arrays (None: unused);
-    ``handover`` needs both.  The samples are rolled out in blocks of ``rollout_chunk``
-    (``block_shape``), one block after another; the block size changes the speed only,
-    and 0 picks it for the backend (``CPU_BLOCK`` samples on a CPU, all K on a GPU).
+    The samples are rolled out in blocks of ``rollout_chunk`` (``mppi_noise.block_shape``),
+    one block after another; the block size changes the speed only, and 0 picks it for the
+    backend (``mppi_noise.CPU_BLOCK`` samples on a CPU, all K on a GPU).
     """
 
     samples: int = field(default=100, metadata=dict(static=True))
     iterations: int = field(default=1, metadata=dict(static=True))
     keep_nominal: bool = field(default=False, metadata=dict(static=True))
     relative_temperature: bool = field(default=False, metadata=dict(static=True))
-    handover: bool = field(default=False, metadata=dict(static=True))
-    energy_shaping: bool = field(default=False, metadata=dict(static=True))
     dtype: str = field(default="float64", metadata=dict(static=True))
     rollout_chunk: int = field(default=0, metadata=dict(static=True))
     sigma: float = 80.0
@@ -105,14 +99,6 @@ class MPPISettings:
     noise_smoothing: float = 0.0
     sigma_decay: float = 1.0
     control_cost: float = 1.0
-    cost_terminal_weight: float = 1.0
-    value_weight: float = 0.0
-    handover_level: float = 0.0
-    energy_weight: float = 0.0
-    value_matrix: jax.Array | None = None
-    lqr_gain: jax.Array | None = None
-    error_limit: jax.Array | None = None
-    region_limit: jax.Array | None = None
 
     def __post_init__(self) -> None:
         for name in ("samples", "iterations"):
@@ -130,10 +116,8 @@ class MPPISettings:
             "temperature": (lambda v: v > 0, "positive"),
             "sigma_decay": (lambda v: v > 0, "positive"),
             "noise_smoothing": (lambda v: (v >= 0) & (v < 1), "in [0, 1)"),
+            "control_cost": (lambda v: v >= 0, ">= 0"),
         }
-        for name in ("control_cost", "cost_terminal_weight", "value_weight"):
-            rules[name] = (lambda v: v >= 0, ">= 0")
-        rules["handover_level"] = rules["energy_weight"] = rules["control_cost"]
         for name, (ok, rule) in rules.items():
             value = concrete(getattr(self, name))
             if value is not None and not np.all(np.isfinite(value) & ok(value)):
@@ -145,12 +129,12 @@ class MPPIResult(NamedTuple):
 
     xs: jax.Array  # (H+1, n) rollout of the updated nominal
     us: jax.Array  # (H, m) updated nominal controls
-    cost: jax.Array  # () cost of the updated nominal (MPPI's terminal cost)
+    cost: jax.Array  # () cost of the updated nominal (the problem's, under the feedback)
     #: () ESS of the last iteration: in [1, K]; 0 when no sample was finite; NaN: no sampling
     effective_samples: jax.Array
     min_sample_cost: jax.Array  # () lowest sampled cost S_k of the last iteration
     status: jax.Array  # () Status.CONVERGED when finite, Status.DIVERGED otherwise
-    handover: jax.Array  # () True when the LQR hand-over produced the plan
+    handover: jax.Array  # () True when the feedback took over at x0 (no samples drawn)
 
 
 class Update(NamedTuple):
@@ -163,124 +147,6 @@ class Update(NamedTuple):
     eps: jax.Array  # (K, H, m) effective (clipped) perturbations
     temperature: jax.Array  # () the lambda actually used
     effective_samples: jax.Array  # () 1 / sum w^2 (0 when no sample is finite)
-
-
-#: Samples per block on a CPU: with the whole batch at once the rollout's states (K, n)
-#: outgrow the L1 cache at K ~ 1000; blocks of 128-512 were equally fast (``block_rollouts``).
-CPU_BLOCK = 256
-
-
-def _blocks(samples: int, chunk: int) -> tuple[int, int]:
-    """(B, C): K = ``samples`` as B blocks of C = min(K, ``chunk``), the last one padded;
-    ``chunk`` 0 is ``CPU_BLOCK`` when JAX's default backend (``jax.default_backend()``
-    when the solver is traced, not the device a ``jax.default_device`` context picks) is
-    the CPU, and K elsewhere (on a GPU the samples are the parallelism, and blocks would
-    run one after another)."""
-    if chunk == 0:
-        chunk = CPU_BLOCK if jax.default_backend() == "cpu" else samples
-    C = min(samples, chunk)
-    return -(-samples // C), C
-
-
-def block_shape(settings: MPPISettings) -> tuple[int, int]:
-    """(B, C): the settings' K samples rolled out as B blocks of C = min(K,
-    ``rollout_chunk``) samples (``_blocks``: 0 picks the size for the backend), the last
-    block padded."""
-    return _blocks(settings.samples, settings.rollout_chunk)
-
-
-def to_samples(blocks: jax.Array, samples: int) -> jax.Array:
-    """Block layout (B, H, C, m) -> sample layout (K, H, m); sample k = b C + c."""
-    B, H, C, m = blocks.shape
-    return jnp.swapaxes(blocks, 1, 2).reshape(B * C, H, m)[:samples]
-
-
-def to_blocks(per_sample: jax.Array, chunk: int) -> jax.Array:
-    """Sample layout (K, H, m) -> block layout (B, H, C, m) with C = min(K, chunk), the
-    padding zeros."""
-    K, H, m = per_sample.shape
-    B, C = _blocks(K, chunk)
-    padded = jnp.concatenate([per_sample, jnp.zeros((B * C - K, H, m), per_sample.dtype)])
-    return jnp.swapaxes(padded.reshape(B, C, H, m), 1, 2)
-
-
-def _counters(samples: int, shape: tuple[int, int, int, int], first_block=0) -> jax.Array:
-    """uint32 counters (B, H, C, m) of the time-major sample order for the blocks
-    ``first_block`` .. ``first_block + B - 1``: the number for sample k = b C + c at time
-    t, input j is counter (t K + k) m + j, whatever the block size (the padding samples,
-    k >= K, reuse other samples' counters; they weigh nothing)."""
-    b, t, c, j = (lax.broadcasted_iota(jnp.uint32, shape, d) for d in range(4))
-    if not (isinstance(first_block, int) and first_block == 0):
-        b = b + jnp.asarray(first_block, jnp.uint32)
-    k = b * np.uint32(shape[2]) + c
-    return (t * np.uint32(samples) + k) * np.uint32(shape[3]) + j
-
-
-def _smoothed_normal(
-    key: jax.Array, samples: int, shape: tuple[int, int, int, int], dtype, beta, first_block=0
-):
-    """Standard normal (B, H, C, m) for ``key`` (``threefry.normal_at`` of ``_counters``
-    from ``first_block`` on),
-    low-pass filtered in time (axis 1) by ``beta``:
-    e_0 = w_0, e_t = beta e_(t-1) + sqrt(1 - beta^2) w_t.  The filter runs only where
-    ``beta != 0`` (its scan over time cost 0.6 ms of an MPPI step at K = 4096, H = 50):
-    in Python for a constant beta of 0 (a compiled controller's settings are constants),
-    else in a branch of the program.  A constant nonzero beta passes an optimization
-    barrier first, so that the branch stays in the program: its operand, the white noise,
-    is then stored once.  Folded away, the branch left the draw fused into the scan, which
-    drew again at every time step: the `default` preset's draw (K = 256, H = 15, float64)
-    took 0.105 instead of 0.032 ms.  For beta = 0 the branch would cost instead: K = 1024,
-    H = 50 float32 0.30 against 0.12 ms (session 13)."""
-    counters = _counters(samples, shape, first_block)
-    white = threefry.normal_at(threefry.key_words(key), counters, dtype)
-
-    def filtered(white):
-        def filt(prev, w):
-            e = beta * prev + jnp.sqrt(1.0 - beta**2) * w
-            return e, e
-
-        by_time = jnp.moveaxis(white, 1, 0)
-        _, smooth = jax.lax.scan(filt, by_time[0], by_time[1:])
-        return jnp.moveaxis(jnp.concatenate([by_time[:1], smooth]), 0, 1)
-
-    if not isinstance(beta, jax.core.Tracer):
-        if float(beta) == 0.0:
-            return white
-        beta = jax.lax.optimization_barrier(jnp.asarray(beta))
-    return jax.lax.cond(beta == 0.0, lambda w: w, filtered, white)
-
-
-def block_noise(
-    key: jax.Array,
-    settings: MPPISettings,
-    horizon: int,
-    sigma,
-    first_block=0,
-    block_count: int | None = None,
-) -> jax.Array:
-    """Gaussian perturbations in block layout (B, H, C, m) (``block_shape``) of standard
-    deviation ``sigma`` (m,) (float32 or float64), low-pass filtered in time by
-    ``noise_smoothing`` (``_smoothed_normal``).  The numbers depend on the key and K, not
-    on the block size (``_counters``); the padding samples of the last block get numbers
-    too (their weight is zero).  ``first_block`` (an int or a traced integer) and
-    ``block_count`` (default: all B) draw only those blocks of the B, the same numbers
-    as in the whole draw.
-
-    The draw is one vectorised loop: the written-out hash needs no temporaries.  (Drawn
-    in chunks inside ``lax.map``, the loop writes each chunk into the result in place, and
-    XLA:CPU does not vectorise such in-place loops: ``lax.erf_inv`` cost 6 ns per number
-    there against 1.8 ns in session 7, benchmarks/RESULTS.md.)"""
-    sigma = jnp.asarray(sigma)
-    if sigma.ndim != 1:
-        raise ValueError(f"block_noise: sigma must have shape (m,), got {sigma.shape}")
-    B, C = block_shape(settings)
-    whole = (B, horizon, C, sigma.shape[0])  # the draw these blocks are part of
-    if math.prod(whole) > 2**32:
-        raise ValueError(f"MPPI draws at most 2**32 numbers per key, not {math.prod(whole)}")
-    shape = whole if block_count is None else (block_count, *whole[1:])
-    dtype = jnp.result_type(sigma)
-    beta = settings.noise_smoothing
-    return _smoothed_normal(key, settings.samples, shape, dtype, beta, first_block) * sigma
 
 
 def sample_noise(key: jax.Array, settings: MPPISettings, shape: tuple[int, int, int], sigma):
@@ -296,87 +162,29 @@ def sample_noise(key: jax.Array, settings: MPPISettings, shape: tuple[int, int, 
     return to_samples(blocks, K) * sigma
 
 
-def error(problem: Problem, settings: MPPISettings, x: jax.Array) -> jax.Array:
-    """The error ``dx`` seen by the value and the LQR: ``x - x*`` (angles wrapped), clipped
-    to ``+-error_limit`` (n,) when given (e.g. a far-away cart counts as ``error_limit``
-    away, so the LQR pulls it back at a bounded rate)."""
-    dx = error_of(problem, x)
-    if settings.error_limit is not None:
-        dx = jnp.clip(dx, -settings.error_limit, settings.error_limit)
-    return dx
-
-
-def value(problem: Problem, settings: MPPISettings, x: jax.Array) -> jax.Array:
-    """``V(x) = dx^T P dx`` with the settings' ``value_matrix`` P."""
-    dx = error(problem, settings, x)
-    return dx @ settings.value_matrix @ dx
-
-
-def terminal_cost(problem: Problem, settings: MPPISettings, x: jax.Array) -> jax.Array:
-    """MPPI's terminal cost: weighted problem terminal cost plus weighted value V(x)."""
-    cost = settings.cost_terminal_weight * problem.cost.terminal(x)
-    if settings.value_matrix is not None:
-        cost = cost + settings.value_weight * value(problem, settings, x)
-    return cost
-
-
-def plan_cost(problem: Problem, settings: MPPISettings, xs: jax.Array, us: jax.Array):
-    """Cost of one plan ``xs`` (H+1, n), ``us`` (H, m) with MPPI's terminal cost."""
-    running = jax.vmap(lambda x, u: stage_cost(problem, settings, x, u))(xs[:-1], us)
-    return jnp.sum(running) + terminal_cost(problem, settings, xs[-1])
-
-
-def in_region(problem: Problem, settings: MPPISettings, x: jax.Array) -> jax.Array:
-    """True where the hand-over LQR acts: ``V(x) < handover_level``, with the error further
-    clipped to ``+-region_limit`` (n,) when given (directions in which the LQR tolerates
-    large errors, e.g. a displaced or moving cart, then do not keep it from acting)."""
-    dx = error(problem, settings, x)
-    if settings.region_limit is not None:
-        dx = jnp.clip(dx, -settings.region_limit, settings.region_limit)
-    return dx @ settings.value_matrix @ dx < settings.handover_level
-
-
-def _policy(problem: Problem, settings: MPPISettings, x: jax.Array, v: jax.Array) -> jax.Array:
-    """The control a rollout applies: ``v``, or with ``handover`` the LQR feedback
-    ``clip(-K dx)`` wherever ``in_region(x)``."""
-    if not settings.handover:
-        return v
-    u_lqr = problem.clip(-settings.lqr_gain @ error(problem, settings, x))
-    return jnp.where(in_region(problem, settings, x), u_lqr, v)
-
-
-def _energy_error(problem: Problem, x: jax.Array) -> jax.Array:
-    """``E(x) - E(x*)`` with the model's ``energy`` (``problem.dynamics.system.energy``)."""
-    energy = problem.dynamics.system.energy
-    return energy(x) - energy(target_of(problem, x.dtype))
-
-
-def stage_cost(problem: Problem, settings: MPPISettings, x: jax.Array, u: jax.Array):
-    """MPPI's running cost: the problem's ``l(x, u)``, plus with ``energy_shaping`` the term
-    ``energy_weight * (E(x) - E(x*))^2`` (zero to fourth order at the target)."""
-    cost = problem.cost.stage(x, u)
-    if settings.energy_shaping:
-        cost = cost + settings.energy_weight * _energy_error(problem, x) ** 2
-    return cost
+def _applied(problem: Problem, feedback, x: jax.Array, v: jax.Array) -> jax.Array:
+    """The control a rollout applies at ``x`` for the sampled ``v``: ``v``, or the
+    ``feedback``'s ``policy(problem, x, v)``."""
+    return v if feedback is None else feedback.policy(problem, x, v)
 
 
 def rollout_costs(
     problem: Problem,
-    settings: MPPISettings,
     x0: jax.Array,
     us: jax.Array,
     eps: jax.Array,
     control_weights: jax.Array,
+    feedback=None,
 ):
     """Rollouts of the C samples ``v = clip(us + eps)`` from ``x0``, with ``us`` (H, m) and
     time-major ``eps`` (H, C, m): the state costs (C,), the sums
-    ``sum_t control_weights_t . (v_t - us_t)`` (C,) with ``control_weights`` (H, m), and
-    with ``handover`` the applied controls (H, C, m), which differ from ``v`` where the
-    hand-over policy acted (None without: they are ``v``).  One fused scan over time with
-    the samples side by side (states not stored), the states state-major (n, C): each
-    state component is a contiguous row of samples.  Sample-major (C, n), XLA:CPU
-    gathered the components with permutes wherever the model builds a state from its
-    components (RK4's stages, the LQR hand-over, the value): the `default` preset's MPPI
+    ``sum_t control_weights_t . (a_t - us_t)`` (C,) of the applied controls ``a`` with
+    ``control_weights`` (H, m), and with a ``feedback`` the applied controls (H, C, m),
+    which differ from ``v`` where its policy acted (None without: they are ``v``).  One fused
+    scan over time with the samples side by side (states not stored), the states state-major
+    (n, C): each state component is a contiguous row of samples.  Sample-major (C, n),
+    XLA:CPU gathered the components with permutes wherever the model builds a state from its
+    components (RK4's stages, an LQR feedback, a value term): the `default` preset's MPPI
     spent ~20 % of its step in such loops, and its swing-up steps took 0.81x the time
     state-major (the `paper` preset's semi-implicit Euler steps had no permutes and are
     unchanged, session 13).
@@ -386,9 +194,9 @@ def rollout_costs(
     every use.  The control term as a separate contraction cost a transpose of all K x H
     controls."""
     C = eps.shape[1]
-    policy = jax.vmap(lambda x, v: _policy(problem, settings, x, v), in_axes=(1, 0))
+    policy = jax.vmap(lambda x, v: _applied(problem, feedback, x, v), in_axes=(1, 0))
     step = jax.vmap(problem.dynamics.step, in_axes=(1, 0), out_axes=1)
-    stage = jax.vmap(lambda x, u: stage_cost(problem, settings, x, u), in_axes=(1, 0))
+    stage = jax.vmap(problem.cost.stage, in_axes=(1, 0))
 
     def tick(carry, inputs):
         x, total, control = carry
@@ -396,26 +204,26 @@ def rollout_costs(
         v = policy(x, problem.clip(u + e)).astype(x.dtype)  # a float64 constant must not widen
         control = control + ((v - u) @ weight).astype(control.dtype)
         new = (step(x, v).astype(x.dtype), total + stage(x, v).astype(total.dtype), control)
-        return new, (v if settings.handover else None)
+        return new, (None if feedback is None else v)
 
     x = jnp.broadcast_to(x0[:, None], (x0.shape[0], C))
     zero = jnp.zeros(C, dtype=x0.dtype)
     inputs = (us[:, None, :], eps, control_weights)
     (x, total, control), applied = jax.lax.scan(tick, (x, zero, zero), inputs)
-    costs = total + jax.vmap(lambda z: terminal_cost(problem, settings, z), in_axes=1)(x)
+    costs = total + jax.vmap(problem.cost.terminal, in_axes=1)(x)
     return costs, control, applied
 
 
 def block_rollouts(
     problem: Problem,
-    settings: MPPISettings,
     x0: jax.Array,
     us: jax.Array,
     eps: jax.Array,
     control_weights: jax.Array,
+    feedback=None,
 ):
     """``rollout_costs`` of the blocks ``eps`` (B, H, C, m) around ``us`` (H, m), one block
-    after another: state costs (B, C), control sums (B, C) and with ``handover`` the
+    after another: state costs (B, C), control sums (B, C) and with a ``feedback`` the
     applied controls (B, H, C, m) (None without).
 
     Blocks of C samples on a CPU: with the whole batch at once the rollout's states (K, n)
@@ -425,21 +233,21 @@ def block_rollouts(
     transpose of every block, in and out (benchmarks/RESULTS.md)."""
 
     def block(e):
-        return rollout_costs(problem, settings, x0, us, e, control_weights)
+        return rollout_costs(problem, x0, us, e, control_weights, feedback)
 
     if eps.shape[0] == 1:
         return jax.tree.map(lambda a: a[None], block(eps[0]))
     return jax.lax.map(block, eps)
 
 
-def rollouts(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: jax.Array):
+def rollouts(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: jax.Array, feedback=None):
     """Costs (K,) and applied controls (K, H, m) of the sequences ``vs`` (K, H, m),
-    projected onto the box, from ``x0``: ``block_rollouts`` in blocks of
-    ``settings.rollout_chunk`` samples."""
+    projected onto the box, from ``x0`` (under the ``feedback``, if any):
+    ``block_rollouts`` in blocks of ``settings.rollout_chunk`` samples."""
     K, H, m = vs.shape
     blocks = to_blocks(vs, settings.rollout_chunk)
     zeros = jnp.zeros((H, m), vs.dtype)
-    costs, _, applied = block_rollouts(problem, settings, x0, zeros, blocks, zeros)
+    costs, _, applied = block_rollouts(problem, x0, zeros, blocks, zeros, feedback)
     applied = problem.clip(blocks) if applied is None else applied
     return costs.reshape(-1)[:K], to_samples(applied, K)
 
@@ -447,7 +255,7 @@ def rollouts(problem: Problem, settings: MPPISettings, x0: jax.Array, vs: jax.Ar
 class Rollouts(NamedTuple):
     """Some blocks of one MPPI update's samples, rolled out (``sample_blocks``), in block
     layout: the raw perturbations (b, H, C, m), the state costs and control sums (b, C)
-    (``rollout_costs``), and with ``handover`` the applied controls (b, H, C, m) (else
+    (``rollout_costs``), and with a feedback the applied controls (b, H, C, m) (else
     None)."""
 
     eps: jax.Array
@@ -464,12 +272,13 @@ def block_update(
     sigma,
     settings: MPPISettings,
     samples: int,
+    feedback=None,
 ) -> Update:
     """One MPPI update of the nominal ``us`` (H, m) with raw perturbations ``eps`` in block
     layout (B, H, C, m) (the first ``samples`` of them count, the padding gets weight 0)
-    of standard deviation ``sigma`` (m,).  ``weights``, ``costs`` (B, C) and ``eps`` of
-    the result are in block layout too."""
-    rolled = block_rollouts(problem, settings, x0, us, eps, us / sigma**2)
+    of standard deviation ``sigma`` (m,), under the ``feedback`` if any.  ``weights``,
+    ``costs`` (B, C) and ``eps`` of the result are in block layout too."""
+    rolled = block_rollouts(problem, x0, us, eps, us / sigma**2, feedback)
     return weigh(problem, us, settings, samples, [Rollouts(eps, *rolled)])
 
 
@@ -509,7 +318,7 @@ def weigh(problem: Problem, us: jax.Array, settings: MPPISettings, samples: int,
         shift = (problem.clip(us[:, None] + e) if a is None else a) - us[:, None]
         return jnp.einsum("hcm,c->hm", jnp.where(fb[None, :, None], shift, 0.0), wb)
 
-    # block by block, from the noise again: the applied controls (without hand-over the
+    # block by block, from the noise again: the applied controls (without a feedback the
     # sampled ones) are never stored, and a loop reads the noise XLA stored for the
     # rollouts instead of drawing it again
     nominal = us[None, :, None]
@@ -525,12 +334,19 @@ def weigh(problem: Problem, us: jax.Array, settings: MPPISettings, samples: int,
 
 
 def update(
-    problem: Problem, x0: jax.Array, us: jax.Array, eps: jax.Array, sigma, settings: MPPISettings
+    problem: Problem,
+    x0: jax.Array,
+    us: jax.Array,
+    eps: jax.Array,
+    sigma,
+    settings: MPPISettings,
+    feedback=None,
 ) -> Update:
     """One MPPI update of the nominal ``us`` (H, m) with raw perturbations ``eps`` (K, H, m)
     of standard deviation ``sigma`` (m,): ``block_update`` in sample layout."""
     K = eps.shape[0]
-    upd = block_update(problem, x0, us, to_blocks(eps, settings.rollout_chunk), sigma, settings, K)
+    blocks = to_blocks(eps, settings.rollout_chunk)
+    upd = block_update(problem, x0, us, blocks, sigma, settings, K, feedback)
     return upd._replace(
         weights=upd.weights.reshape(-1)[:K],
         costs=upd.costs.reshape(-1)[:K],
@@ -538,12 +354,12 @@ def update(
     )
 
 
-def plan_rollout(problem: Problem, settings: MPPISettings, x0: jax.Array, us: jax.Array):
-    """States (H+1, n) and applied controls (H, m) of the plan ``us`` from ``x0`` (with
-    ``handover``, the LQR feedback replaces ``us`` wherever ``V(x) < handover_level``)."""
+def plan_rollout(problem: Problem, x0: jax.Array, us: jax.Array, feedback=None):
+    """States (H+1, n) and applied controls (H, m) of the plan ``us`` from ``x0`` (the
+    ``feedback``'s policy, if any, applied to each control)."""
 
     def tick(x, u):
-        u = _policy(problem, settings, x, u).astype(x.dtype)
+        u = _applied(problem, feedback, x, u).astype(x.dtype)
         x_next = problem.dynamics.step(x, u).astype(x.dtype)
         return x_next, (x_next, u)
 
@@ -555,7 +371,8 @@ def _cast_floats(tree, dtype, constants: bool = False):
     """Every floating leaf of ``tree`` (Python floats included) as an array of ``dtype``.
     With ``constants`` the leaves that are not traced become NumPy arrays: under a trace
     ``jnp.asarray`` stages the cast, and a constant setting would become a traced one
-    (e.g. beta in ``_smoothed_normal``, whose branch depends on it being constant)."""
+    (e.g. beta in ``mppi_noise._smoothed_normal``, whose branch depends on it being
+    constant)."""
 
     def cast(a):
         if not jnp.issubdtype(jnp.result_type(a), jnp.floating):
@@ -567,34 +384,49 @@ def _cast_floats(tree, dtype, constants: bool = False):
     return jax.tree.map(cast, tree)
 
 
+def in_work_dtype(settings: MPPISettings, tree):
+    """``tree`` (e.g. a feedback) in ``settings.dtype``: unchanged for float64, cast leaf by
+    leaf for float32 (constant leaves stay constants, ``_cast_floats``)."""
+    if settings.dtype == "float64":
+        return tree
+    return _cast_floats(tree, jnp.float32, constants=True)
+
+
 def in_work_precision(problem: Problem, settings: MPPISettings, x0: jax.Array, us: jax.Array):
-    """``(problem, settings, x0, us)`` in ``settings.dtype``: unchanged for float64, cast
-    leaf by leaf for float32 (constant leaves stay constants, ``_cast_floats``)."""
+    """``(problem, settings, x0, us)`` in ``settings.dtype`` (``in_work_dtype``)."""
     if settings.dtype == "float64":
         return problem, settings, x0, us
     work = jnp.float32
     return (
-        _cast_floats(problem, work, constants=True),
-        _cast_floats(settings, work, constants=True),
+        in_work_dtype(settings, problem),
+        in_work_dtype(settings, settings),
         jnp.asarray(x0, work),
         jnp.asarray(us, work),
     )
 
 
 def solve(
-    problem: Problem, x0: jax.Array, us: jax.Array, key: jax.Array, settings: MPPISettings
+    problem: Problem,
+    x0: jax.Array,
+    us: jax.Array,
+    key: jax.Array,
+    settings: MPPISettings,
+    feedback=None,
 ) -> MPPIResult:
     """Refine the nominal ``us`` (H, m) by ``settings.iterations`` MPPI updates from ``x0``
-    (or, with ``handover``, return the LQR plan when ``x0`` is in its region).
+    under the ``feedback``, if any (or return the plan under its policy when it takes
+    over at ``x0``; module docstring).
 
     With ``settings.dtype = "float32"`` the sampling, rollouts and weights run in single
-    precision (problem and settings cast leaf by leaf); the result is returned in float64.
+    precision (problem, settings and feedback cast leaf by leaf); the result is returned
+    in float64.
     """
     x0, us = problem.checked_plan(x0, us, "MPPI")
     if settings.dtype == "float64":
-        return _solve(problem, x0, us, key, settings)
+        return _solve(problem, x0, us, key, settings, feedback)
     problem, work_settings, x0, us = in_work_precision(problem, settings, x0, us)
-    return in_float64(_solve(problem, x0, us, key, work_settings))
+    feedback = in_work_dtype(settings, feedback)
+    return in_float64(_solve(problem, x0, us, key, work_settings, feedback))
 
 
 def in_float64(tree):
@@ -603,7 +435,7 @@ def in_float64(tree):
 
 
 def _solve(
-    problem: Problem, x0: jax.Array, us: jax.Array, key: jax.Array, settings: MPPISettings
+    problem: Problem, x0: jax.Array, us: jax.Array, key: jax.Array, settings: MPPISettings, feedback
 ) -> MPPIResult:
     s = settings
     x0, us, sigma = prepare(problem, x0, us, s)
@@ -613,25 +445,26 @@ def _solve(
             us, _, _ = carry
             key, i = inputs
             sigma_i = sigma * s.sigma_decay**i
-            new = combine(problem, s, us, [sample_blocks(problem, s, x0, us, key, sigma_i)])
+            rolled = sample_blocks(problem, s, x0, us, key, sigma_i, feedback=feedback)
+            new = combine(problem, s, us, [rolled])
             return jax.tree.map(lambda a, b: a.astype(b.dtype), new, carry), None
 
         keys = jax.random.split(key, s.iterations)
         init = (us, jnp.asarray(s.samples, x0.dtype), jnp.asarray(jnp.inf, x0.dtype))
         return jax.lax.scan(one, init, (keys, jnp.arange(s.iterations)))[0]
 
-    if s.handover:
+    if feedback is not None:
 
         def handed_over(us):
             nan = jnp.asarray(jnp.nan, x0.dtype)
             return us, nan, nan
 
-        inside = in_region(problem, s, x0)
+        inside = feedback.takes_over(problem, x0)
         us, ess, best = jax.lax.cond(inside, handed_over, sampled, us)
     else:
         inside = jnp.asarray(False)
         us, ess, best = sampled(us)
-    return finish(problem, s, x0, us, ess, best, inside)
+    return finish(problem, x0, us, ess, best, inside, feedback)
 
 
 # The phases of ``solve`` (``_solve``), for a step that runs them as separate programs
@@ -640,11 +473,8 @@ def _solve(
 
 def prepare(problem: Problem, x0: jax.Array, us: jax.Array, settings: MPPISettings):
     """``(x0, us, sigma)`` in ``settings.dtype`` as ``solve`` starts from them: ``us``
-    (H, m) with non-finite entries zeroed and projected onto the box, ``sigma`` (m,).
-    Checks the hand-over's arrays."""
+    (H, m) with non-finite entries zeroed and projected onto the box, ``sigma`` (m,)."""
     s = settings
-    if s.handover and (s.value_matrix is None or s.lqr_gain is None):
-        raise ConfigError("MPPI handover needs value_matrix and lqr_gain (see lqr_terminal)")
     H, m = problem.horizon, problem.control_dim
     ft = jnp.dtype(s.dtype)
     sigma = jnp.broadcast_to(jnp.asarray(s.sigma, dtype=ft), (m,))
@@ -662,17 +492,19 @@ def sample_blocks(
     sigma: jax.Array,
     first_block=0,
     block_count: int | None = None,
+    feedback=None,
 ) -> Rollouts:
     """The draw (``block_noise``, standard deviation ``sigma`` (m,)) and the rollouts
-    around ``us`` of ``block_count`` blocks (default: all) from ``first_block`` (an int or
-    a traced integer) of one update; with ``keep_nominal`` sample 0 has no noise."""
+    around ``us`` (under the ``feedback``, if any) of ``block_count`` blocks (default: all)
+    from ``first_block`` (an int or a traced integer) of one update; with
+    ``keep_nominal`` sample 0 has no noise."""
     eps = block_noise(key, settings, problem.horizon, sigma, first_block, block_count)
     if settings.keep_nominal:
         if isinstance(first_block, int):  # a constant: no select in the program
             eps = eps.at[0, :, 0].set(0.0) if first_block == 0 else eps
         else:
             eps = eps.at[0, :, 0].set(jnp.where(first_block == 0, 0.0, eps[0, :, 0]))
-    return Rollouts(eps, *block_rollouts(problem, settings, x0, us, eps, us / sigma**2))
+    return Rollouts(eps, *block_rollouts(problem, x0, us, eps, us / sigma**2, feedback))
 
 
 def combine(problem: Problem, settings: MPPISettings, us: jax.Array, parts):
@@ -684,11 +516,11 @@ def combine(problem: Problem, settings: MPPISettings, us: jax.Array, parts):
 
 
 def finish(
-    problem: Problem, settings: MPPISettings, x0, us, effective_samples, best, handover
+    problem: Problem, x0, us, effective_samples, best, handover, feedback=None
 ) -> MPPIResult:
-    """The result of a solve that ends with the plan ``us``: its rollout (with the
-    hand-over policy), cost and status."""
-    xs, us = plan_rollout(problem, settings, x0, us)
-    cost = plan_cost(problem, settings, xs, us)
+    """The result of a solve that ends with the plan ``us``: its rollout (under the
+    ``feedback``, if any), cost and status."""
+    xs, us = plan_rollout(problem, x0, us, feedback)
+    cost = problem.total_cost(xs, us)
     status = jnp.where(jnp.isfinite(cost), Status.CONVERGED, Status.DIVERGED).astype(jnp.int32)
     return MPPIResult(xs, us, cost, effective_samples, best, status, handover)
