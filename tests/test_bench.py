@@ -18,7 +18,7 @@ import pytest
 
 from swingup.app import bench, build_controller, get_preset
 from swingup.app.config import apply_overrides
-from swingup.solvers import ddp, mppi
+from swingup.solvers import ddp, mppi, mppi_noise, precision
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -56,13 +56,13 @@ def test_mppi_float32_update_matches_float64():
     problem, s64 = controller.problem, controller.settings
     x0 = jnp.array([0.0, 0.0, 0.3, 0.0, 0.3, 0.0])
     us = jnp.zeros((problem.horizon, 1))
-    eps = mppi.sample_noise(jax.random.key(3), s64, (s64.samples, problem.horizon, 1), 2.0)
+    eps = mppi_noise.sample_noise(jax.random.key(3), s64, (s64.samples, problem.horizon, 1), 2.0)
     s32 = dataclasses.replace(s64, temperature=1e4)
     s64 = dataclasses.replace(s64, temperature=1e4)  # smooth weights: rounding-insensitive
     sigma = jnp.array([2.0])
     update = jax.jit(mppi.update, static_argnums=())
     ref = update(problem, x0, us, eps, sigma, s64)
-    f32 = mppi._cast_floats
+    f32 = precision.cast_floats
     low = update(
         f32(problem, jnp.float32),
         x0.astype(jnp.float32),

@@ -78,7 +78,7 @@ def pendulum_problem() -> Problem:
 
 
 def paper_noise(key, problem, samples=64, sigma=80.0):
-    return mppi.sample_noise(
+    return mppi_noise.sample_noise(
         key, mppi.MPPISettings(), (samples, problem.horizon, problem.control_dim), sigma
     )
 
@@ -107,7 +107,7 @@ def test_huge_temperature_gives_uniform_weights():
     """lambda -> inf: w_k -> exp(-U^T Sigma^-1 eps_k) / eta, uniform for U = 0."""
     problem = double_integrator()
     s = mppi.MPPISettings(samples=64, sigma=1.0, temperature=1e15)
-    eps = mppi.sample_noise(jax.random.key(0), s, (64, H_DI, 1), 1.0)
+    eps = mppi_noise.sample_noise(jax.random.key(0), s, (64, H_DI, 1), 1.0)
     upd = update(problem, jnp.array([1.0, 0.0]), jnp.zeros((H_DI, 1)), eps, jnp.ones(1), s)
     np.testing.assert_allclose(upd.weights, 1.0 / 64, rtol=1e-9)
     assert float(upd.effective_samples) == pytest.approx(64.0, rel=1e-9)
@@ -208,7 +208,7 @@ def test_tiny_noise_update_is_a_descent_step():
     us = jnp.zeros((H_DI, 1))
     sigma = 1e-4
     s = mppi.MPPISettings(samples=256, sigma=sigma, temperature=sigma**2, keep_nominal=True)
-    eps = mppi.sample_noise(jax.random.key(0), s, (256, H_DI, 1), jnp.array([sigma]))
+    eps = mppi_noise.sample_noise(jax.random.key(0), s, (256, H_DI, 1), jnp.array([sigma]))
     eps = eps.at[0].set(0.0)
     upd = update(problem, x0, us, eps, jnp.array([sigma]), s)
     J = jax.jit(lambda u: problem.total_cost(problem.rollout(x0, u), u))
@@ -561,10 +561,10 @@ def test_block_size_changes_only_the_speed(pendulum_problem):
     the same key gives the same solve for every ``rollout_chunk``."""
     x0 = jnp.array([0.0, 0.0, 2.5, 0.0, 2.8, 0.0])
     s = mppi.MPPISettings(samples=300, temperature=10.0, noise_smoothing=0.5)
-    one = mppi.sample_noise(jax.random.key(2), s, (300, 10, 1), 1.0)
+    one = mppi_noise.sample_noise(jax.random.key(2), s, (300, 10, 1), 1.0)
     for chunk in (128, 77):
         np.testing.assert_array_equal(
-            mppi.sample_noise(
+            mppi_noise.sample_noise(
                 jax.random.key(2), replace(s, rollout_chunk=chunk), (300, 10, 1), 1.0
             ),
             one,
@@ -582,7 +582,7 @@ def test_padded_blocks_get_no_weight(pendulum_problem):
     """K = 300 in blocks of 128: the 84 padding samples neither weigh nor count."""
     x0 = jnp.array([0.0, 0.0, 0.5, 0.0, -0.3, 0.0])
     s = mppi.MPPISettings(samples=300, rollout_chunk=128, temperature=1e3)
-    eps = mppi.sample_noise(jax.random.key(1), s, (300, 10, 1), 80.0)
+    eps = mppi_noise.sample_noise(jax.random.key(1), s, (300, 10, 1), 80.0)
     upd = update(pendulum_problem, x0, jnp.zeros((10, 1)), eps, jnp.array([80.0]), s)
     whole = update(
         pendulum_problem,
@@ -639,18 +639,18 @@ def test_noise_filter_branches_on_a_constant_or_traced_beta():
 def test_noise_is_standard_normal_scaled_and_filtered():
     key = jax.random.key(7)
     s = mppi.MPPISettings()
-    flat = mppi.sample_noise(key, s, (100, 10, 1), 2.0)
+    flat = mppi_noise.sample_noise(key, s, (100, 10, 1), 2.0)
     words = threefry.key_words(key)
     blocks = 2.0 * threefry.standard_normal(words, (1, 10, 100, 1), "float64")  # time-major
     np.testing.assert_array_equal(flat, mppi_noise.to_samples(blocks, 100))
-    noise = np.asarray(mppi.sample_noise(key, s, (1000, 50, 2), jnp.float32(1.0)))
+    noise = np.asarray(mppi_noise.sample_noise(key, s, (1000, 50, 2), jnp.float32(1.0)))
     assert noise.shape == (1000, 50, 2) and noise.dtype == np.float32
     n = noise.size  # 1e5: thresholds at 5 standard errors
     assert abs(noise.mean()) < 5 / np.sqrt(n) and abs(noise.std() - 1.0) < 5 / np.sqrt(2 * n)
     corr = np.corrcoef(noise[:500].ravel(), noise[500:].ravel())[0, 1]  # samples differ
     assert abs(corr) < 5 / np.sqrt(n / 2)
     smooth = mppi.MPPISettings(noise_smoothing=0.9)
-    eps = np.asarray(mppi.sample_noise(key, smooth, (4000, 50, 1), 1.0))
+    eps = np.asarray(mppi_noise.sample_noise(key, smooth, (4000, 50, 1), 1.0))
     # AR(1) with rho = 0.9: the lag-1 estimate's standard error is ~0.01 here
     lag1 = np.mean(eps[:, 1:, 0] * eps[:, :-1, 0])
     assert lag1 == pytest.approx(0.9, abs=0.03) and eps.std() == pytest.approx(1.0, abs=0.03)

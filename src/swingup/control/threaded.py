@@ -49,7 +49,7 @@ from swingup.control.realtime import (
     in_one_loop,
     program_key,
 )
-from swingup.solvers import mppi, mppi_noise
+from swingup.solvers import mppi, mppi_noise, precision
 
 
 class _Worker:
@@ -118,7 +118,7 @@ class _Programs:
         carry = Packing((u, info, state))
         self.carry, self.outputs = carry, (u, info)
 
-        wf = mppi.in_work_dtype(s, feedback)  # the feedback in work precision
+        wf = precision.in_dtype(s.dtype, feedback)  # the feedback in work precision
 
         def work(x, state, us, i):
             """Problem, settings, state, plan and sigma of update ``i`` in work precision:
@@ -147,7 +147,7 @@ class _Programs:
             wp, _, wx, _ = mppi.in_work_precision(problem, s, x, state.us)
             res = mppi.finish(wp, wx, wus, effective_samples, best, inside, wf)
             key = jax.random.split(state.key)[0]
-            u, new_state, info = controller.conclude(state, key, mppi.in_float64(res))
+            u, new_state, info = controller.conclude(state, key, precision.in_float64(res))
             return carry.pack((u, info, new_state))
 
         def last(x, vector, us, i, rolled):

@@ -47,10 +47,11 @@ target.  The cost is the problem's, whatever it is composed of (``swingup.costs`
 Layout: ``solve`` keeps the K samples in blocks of C = min(K, ``rollout_chunk``) (0, the
 default: 256 on a CPU, all K on a GPU), time-major inside a block, (B, H, C, m) with
 sample k = b C + c (``swingup.solvers.mppi_noise``; ``block_rollouts``,
-``block_update``); ``sample_noise``, ``rollouts`` and ``update`` take and give the
-sample layout (K, H, m).  ``prepare``, ``sample_blocks``, ``combine`` and ``finish`` are
-the phases of a solve, for a step that runs a range of blocks per program
-(``swingup.control.threaded``).
+``block_update``); ``rollouts`` and ``update`` take and give the sample layout
+(K, H, m).  ``prepare``, ``sample_blocks``, ``combine`` and ``finish`` are the phases of
+a solve, for a step that runs a range of blocks per program
+(``swingup.control.threaded``).  ``dtype`` "float32" solves in single precision
+(``swingup.solvers.precision``).
 
 Every sigma and lambda is traced data (changing them never recompiles); only the sample
 count, the number of iterations and the boolean switches are static.
@@ -63,7 +64,7 @@ Example
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import jax
@@ -74,6 +75,7 @@ from swingup.errors import ConfigError
 from swingup.problem import Problem
 from swingup.pytree import checked_dataclass, concrete, positive_int
 from swingup.solvers.mppi_noise import block_noise, to_blocks, to_samples
+from swingup.solvers.precision import in_dtype, in_float64
 from swingup.status import Status
 
 
@@ -147,19 +149,6 @@ class Update(NamedTuple):
     eps: jax.Array  # (K, H, m) effective (clipped) perturbations
     temperature: jax.Array  # () the lambda actually used
     effective_samples: jax.Array  # () 1 / sum w^2 (0 when no sample is finite)
-
-
-def sample_noise(key: jax.Array, settings: MPPISettings, shape: tuple[int, int, int], sigma):
-    """Gaussian perturbations (K, H, m) for ``shape`` = (K, H, m) of standard deviation
-    ``sigma`` (anything that broadcasts to the shape): ``block_noise``'s numbers for
-    ``key`` in sample layout.  (``solve`` draws its i-th refinement with the i-th key of
-    ``jax.random.split(key, iterations)``, sigma times ``sigma_decay**i``, and with
-    ``keep_nominal`` zeroes sample 0.)"""
-    K, H, m = shape
-    sigma = jnp.asarray(sigma)
-    unit = jnp.ones((m,), jnp.result_type(sigma))
-    blocks = block_noise(key, replace(settings, samples=K), H, unit)
-    return to_samples(blocks, K) * sigma
 
 
 def _applied(problem: Problem, feedback, x: jax.Array, v: jax.Array) -> jax.Array:
@@ -367,39 +356,14 @@ def plan_rollout(problem: Problem, x0: jax.Array, us: jax.Array, feedback=None):
     return jnp.concatenate([x0[None], xs]), us
 
 
-def _cast_floats(tree, dtype, constants: bool = False):
-    """Every floating leaf of ``tree`` (Python floats included) as an array of ``dtype``.
-    With ``constants`` the leaves that are not traced become NumPy arrays: under a trace
-    ``jnp.asarray`` stages the cast, and a constant setting would become a traced one
-    (e.g. beta in ``mppi_noise._smoothed_normal``, whose branch depends on it being
-    constant)."""
-
-    def cast(a):
-        if not jnp.issubdtype(jnp.result_type(a), jnp.floating):
-            return a
-        if constants and not isinstance(a, jax.core.Tracer):
-            return np.asarray(a, dtype)
-        return jnp.asarray(a, dtype)
-
-    return jax.tree.map(cast, tree)
-
-
-def in_work_dtype(settings: MPPISettings, tree):
-    """``tree`` (e.g. a feedback) in ``settings.dtype``: unchanged for float64, cast leaf by
-    leaf for float32 (constant leaves stay constants, ``_cast_floats``)."""
-    if settings.dtype == "float64":
-        return tree
-    return _cast_floats(tree, jnp.float32, constants=True)
-
-
 def in_work_precision(problem: Problem, settings: MPPISettings, x0: jax.Array, us: jax.Array):
-    """``(problem, settings, x0, us)`` in ``settings.dtype`` (``in_work_dtype``)."""
+    """``(problem, settings, x0, us)`` in ``settings.dtype`` (``precision.in_dtype``)."""
     if settings.dtype == "float64":
         return problem, settings, x0, us
     work = jnp.float32
     return (
-        in_work_dtype(settings, problem),
-        in_work_dtype(settings, settings),
+        in_dtype(settings.dtype, problem),
+        in_dtype(settings.dtype, settings),
         jnp.asarray(x0, work),
         jnp.asarray(us, work),
     )
@@ -425,13 +389,8 @@ def solve(
     if settings.dtype == "float64":
         return _solve(problem, x0, us, key, settings, feedback)
     problem, work_settings, x0, us = in_work_precision(problem, settings, x0, us)
-    feedback = in_work_dtype(settings, feedback)
+    feedback = in_dtype(settings.dtype, feedback)
     return in_float64(_solve(problem, x0, us, key, work_settings, feedback))
-
-
-def in_float64(tree):
-    """Every floating leaf of ``tree`` in float64 (a float32 solve's result)."""
-    return _cast_floats(tree, jnp.float64)
 
 
 def _solve(

@@ -17,6 +17,7 @@ the noise is low-pass filtered in time, ``e_t = beta e_(t-1) + sqrt(1 - beta^2) 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import jax
 import jax.numpy as jnp
@@ -141,3 +142,16 @@ def block_noise(
     dtype = jnp.result_type(sigma)
     beta = settings.noise_smoothing
     return _smoothed_normal(key, settings.samples, shape, dtype, beta, first_block) * sigma
+
+
+def sample_noise(key: jax.Array, settings, shape: tuple[int, int, int], sigma):
+    """Gaussian perturbations (K, H, m) for ``shape`` = (K, H, m) of standard deviation
+    ``sigma`` (anything that broadcasts to the shape): ``block_noise``'s numbers for
+    ``key`` in sample layout.  (``mppi.solve`` draws its i-th refinement with the i-th key of
+    ``jax.random.split(key, iterations)``, sigma times ``sigma_decay**i``, and with
+    ``keep_nominal`` zeroes sample 0.)"""
+    K, H, m = shape
+    sigma = jnp.asarray(sigma)
+    unit = jnp.ones((m,), jnp.result_type(sigma))
+    blocks = block_noise(key, replace(settings, samples=K), H, unit)
+    return to_samples(blocks, K) * sigma
