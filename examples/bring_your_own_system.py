@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-import swingup  # noqa: F401  (float64)
+import swingup
 from swingup.control import DDPController, MPPIController
 from swingup.costs import TrackingCost
 from swingup.metrics import steps_to_goal
@@ -30,6 +30,7 @@ from swingup.solvers.lqr_terminal import lqr_at_target
 from swingup.solvers.mppi import MPPISettings
 from swingup.systems import Discretization
 
+swingup.configure()  # float64 (the solvers need it) and swingup's XLA options
 QUICK = os.environ.get("SWINGUP_EXAMPLE_QUICK") == "1"
 
 

@@ -1,6 +1,7 @@
 """Shared fixtures: float64 JAX on the CPU, the two parameter sets and the paper's cost.
 
-Importing ``swingup`` enables ``jax_enable_x64``; every test runs in float64.
+``swingup.configure()`` enables ``jax_enable_x64`` and the XLA options, as the command line
+does; every test runs in float64.
 """
 
 from __future__ import annotations
@@ -14,12 +15,15 @@ import numpy as np
 import pytest
 from hypothesis import settings
 
-import swingup  # noqa: F401  (enables float64)
-from swingup import CartDoublePendulum
-from swingup.control.mpc import StepInfo
-from swingup.status import Status
+import swingup
 
-assert jax.config.jax_enable_x64, "swingup must enable float64 on import"
+swingup.configure()
+
+from swingup import CartDoublePendulum  # noqa: E402
+from swingup.control.mpc import StepInfo  # noqa: E402
+from swingup.status import Status  # noqa: E402
+
+assert jax.config.jax_enable_x64, "swingup.configure() must enable float64"
 
 settings.register_profile("swingup", deadline=None, max_examples=100, derandomize=True)
 settings.load_profile("swingup")

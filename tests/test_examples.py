@@ -34,7 +34,7 @@ def run_example(tmp_path, monkeypatch):
 
 def test_every_example_is_tested():
     tested = {"quickstart", "ddp_vs_mppi", "bring_your_own_system", "plan_then_track"}
-    tested |= {"batched_runs"}
+    tested |= {"batched_runs", "own_system"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -68,3 +68,17 @@ def test_plan_then_track_feedback_follows_the_plan_better_than_open_loop(run_exa
 def test_batched_runs_map_states_and_masses_in_one_call(run_example):
     ns = run_example("batched_runs")
     assert ns["episodes"].states.shape == (len(ns["x0s"]), ns["steps"] + 1, 6)
+
+
+def test_own_system_pumps_the_torque_limited_pendulum_up_and_holds_it(run_example):
+    """The README's example: plain functions, |u| <= 2 N m, several swings to the top."""
+    ns = run_example("own_system")
+    cos = np.cos(np.asarray(ns["run"].states[:, 0]))
+    assert np.all(np.abs(np.asarray(ns["run"].controls)) <= 2.0 + 1e-9)
+    assert np.min(cos[:40]) < -0.9  # it starts hanging and cannot go straight up
+    assert np.all(cos[120:] > 0.999)
+
+
+def test_the_readme_shows_the_own_system_example_as_it_is_tested():
+    readme = (EXAMPLES.parent / "README.md").read_text()
+    assert (EXAMPLES / "own_system.py").read_text() in readme

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 from scipy import stats
 
-import swingup  # noqa: F401  (float64 on)
 from swingup.solvers import threefry
 from swingup.solvers.erf_inv import erf_inv
 

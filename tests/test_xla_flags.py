@@ -68,6 +68,7 @@ def test_ynn_reductions_are_removed_once_and_never_override_the_user(flags, expe
 _PROBE = """
 import jax, jax.numpy as jnp
 import swingup
+swingup.configure()
 body = lambda i, x: jnp.sin(x) * 1.01 - 1e-3 * jnp.min(x, axis=1, keepdims=True)
 loop = jax.jit(lambda x: jax.lax.fori_loop(0, 9, body, x))
 text = loop.lower(jnp.ones((64, 100))).compile().as_text()

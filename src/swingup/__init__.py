@@ -1,16 +1,56 @@
-"""swingup: trajectory optimisation and MPC for underactuated robots, in JAX."""
+"""swingup: trajectory optimisation and MPC for underactuated robots, in JAX.
 
-from swingup import xla_flags
+``import swingup`` changes nothing in JAX; ``swingup.configure()`` turns on float64 (which
+the solvers need) and the XLA:CPU options they are tuned for (``swingup.runtime``).
 
-xla_flags.apply()  # before JAX starts its backend
+The data path, one way: a system (``ode``) is discretised (``Discretization``) and given a
+cost (``TrackingCost``, or any ``l(x, u)``) as a ``Problem``; a solver (``ddp``, ``mppi``)
+optimises it inside a receding-horizon controller (``DDPController``, ``MPPIController``,
+wrapped by an observer); ``simulate`` closes the loop on a ``Plant``; ``episode_metrics``
+scores the result.
+"""
 
-import jax  # noqa: E402
+from swingup.control import DDPController, KalmanObserved, MPPIController, Observed
+from swingup.control.realtime import compile_step
+from swingup.costs import TrackingCost
+from swingup.errors import ConfigError
+from swingup.functions import Cost, Dynamics, System
+from swingup.metrics import episode_metrics, goal_error
+from swingup.plant import Plant
+from swingup.problem import Problem
+from swingup.runtime import configure
+from swingup.sim import simulate, simulate_many, simulate_timed
+from swingup.solvers import ddp, mppi
+from swingup.solvers.ddp import DDPSettings
+from swingup.solvers.mppi import MPPISettings
+from swingup.status import Status
+from swingup.systems import CartDoublePendulum, Discretization
 
-jax.config.update("jax_enable_x64", True)
-xla_flags.apply_jax_config()
-
-from swingup.errors import ConfigError  # noqa: E402
-from swingup.systems import CartDoublePendulum, Discretization  # noqa: E402
-
-__all__ = ["CartDoublePendulum", "ConfigError", "Discretization"]
+__all__ = [
+    "CartDoublePendulum",
+    "ConfigError",
+    "Cost",
+    "DDPController",
+    "DDPSettings",
+    "Discretization",
+    "Dynamics",
+    "KalmanObserved",
+    "MPPIController",
+    "MPPISettings",
+    "Observed",
+    "Plant",
+    "Problem",
+    "Status",
+    "System",
+    "TrackingCost",
+    "compile_step",
+    "configure",
+    "ddp",
+    "episode_metrics",
+    "goal_error",
+    "mppi",
+    "simulate",
+    "simulate_many",
+    "simulate_timed",
+]
 __version__ = "0.1.0"

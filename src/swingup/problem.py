@@ -16,14 +16,18 @@ import jax.numpy as jnp
 import numpy as np
 
 from swingup.errors import ConfigError
+from swingup.functions import Cost
 from swingup.pytree import checked_dataclass, concrete, positive_int
+from swingup.runtime import require_x64
 
 
 @checked_dataclass
 @dataclass(frozen=True)
 class Problem:
-    """``dynamics`` has ``step(x, u)``, ``state_dim``, ``control_dim``; ``cost`` has
-    ``stage(x, u)`` and ``terminal(x)``; ``u_max`` scalar or (m,), ``None``/``inf`` for no limit."""
+    """``dynamics`` has ``step(x, u)``, ``state_dim``, ``control_dim`` (a plain function:
+    ``swingup.functions.Dynamics``); ``cost`` has ``stage(x, u)`` and ``terminal(x)``, or is
+    a plain function ``l(x, u)`` (then the terminal cost is zero); ``u_max`` scalar or
+    (m,), ``None``/``inf`` for no limit.  Needs float64 (``swingup.configure()``)."""
 
     dynamics: Any
     cost: Any
@@ -31,6 +35,15 @@ class Problem:
     u_max: jax.Array | None = None
 
     def __post_init__(self) -> None:
+        require_x64("a swingup Problem")
+        if not hasattr(self.dynamics, "step"):
+            raise ConfigError(
+                "dynamics needs step(x, u), state_dim and control_dim: wrap a plain function "
+                "as swingup.Dynamics(step, state_dim, control_dim), or a continuous one as "
+                "swingup.Discretization(swingup.System(ode, state_dim, control_dim), dt)"
+            )
+        if callable(self.cost) and not hasattr(self.cost, "stage"):
+            object.__setattr__(self, "cost", Cost(self.cost))
         object.__setattr__(self, "horizon", positive_int(self.horizon, "horizon"))
         m = self.control_dim
         if self.u_max is not None and jnp.shape(self.u_max) not in ((), (m,)):

@@ -61,7 +61,9 @@ def plant_key(key: jax.Array) -> jax.Array:
     return jax.random.fold_in(key, PLANT_KEY_TAG)
 
 
-def simulate(controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Array) -> ClosedLoop:
+def simulate(
+    controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Array | None = None
+) -> ClosedLoop:
     """Run ``steps`` control steps from ``x0`` as one ``lax.scan`` (``steps`` is static).
 
     Each step: the controller sees ``plant.observe(x)`` (the true state plus measurement
@@ -69,8 +71,9 @@ def simulate(controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Ar
     ``plant.force(u)`` (saturated, disturbed); ``states`` are the true states.  ``plant``
     is a ``Plant`` or a discrete system with ``step(x, u)``, ``dt``, ``state_dim`` and
     ``control_dim`` (a ``Discretization``; no disturbances).  The controller's
-    key is ``key``; the plant's is ``plant_key(key)``.
+    key is ``key`` (default ``jax.random.key(0)``); the plant's is ``plant_key(key)``.
     """
+    key = jax.random.key(0) if key is None else key
     plant = as_plant(plant)
     x0 = check_state(x0, plant.state_dim)
     steps = positive_int(steps, "steps")
