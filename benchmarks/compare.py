@@ -377,7 +377,7 @@ def _torch_pendulum(torch, dtype, dt: float):
     """Batched torch versions of the model's semi-implicit Euler step of ``dt`` and the
     paper cost."""
     model = CartDoublePendulum()
-    d1, d2, d3, d4, d5, d6, f1, f2 = (float(c) for c in model._coefficients())
+    d1, d2, d3, d4, d5, d6, f1, f2 = (float(c) for c in model.coefficients())
     Q = torch.tensor(PAPER_Q, dtype=dtype)
 
     def step(x, u):

@@ -370,7 +370,7 @@ def kernels() -> SimpleNamespace:
 
 def model_coefficients() -> np.ndarray:
     """d1..d6, f1, f2 of the default model (``CartDoublePendulum``), the kernels' ``c``."""
-    return np.array([float(v) for v in CartDoublePendulum()._coefficients()])
+    return np.array([float(v) for v in CartDoublePendulum().coefficients()])
 
 
 class HandwrittenILQR:

@@ -103,7 +103,7 @@ class CartDoublePendulum:
             _check_positive(name, getattr(self, name))
 
     # -- terms of eq. (2) ---------------------------------------------------------------
-    def _coefficients(self):
+    def coefficients(self):
         m0, m1, m2, L1, L2, g = (self.m0, self.m1, self.m2, self.L1, self.L2, self.g)
         d1 = m0 + m1 + m2
         d2 = (m1 / 2 + m2) * L1
@@ -127,7 +127,7 @@ class CartDoublePendulum:
 
     def mass_matrix(self, x: jax.Array) -> jax.Array:
         """D(q) of eq. (2), shape (3, 3), symmetric positive definite."""
-        d1, d2, d3, d4, d5, d6, _, _ = self._coefficients()
+        d1, d2, d3, d4, d5, d6, _, _ = self.coefficients()
         (_, c1), (_, c2), (_, c12) = self._trig(jnp.asarray(x))
         return jnp.array([[d1, d2 * c1, d3 * c2], [d2 * c1, d4, d5 * c12], [d3 * c2, d5 * c12, d6]])
 
@@ -143,7 +143,7 @@ class CartDoublePendulum:
         """
         x = jnp.asarray(x)
         force = jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,))[0]
-        d1, d2, d3, d4, d5, d6, f1, f2 = self._coefficients()
+        d1, d2, d3, d4, d5, d6, f1, f2 = self.coefficients()
         th1_d, th2_d = x[3], x[5]
         (s1, c1), (s2, c2), (s12, c12) = self._trig(x, store=True)
         w1, w2 = th1_d**2, th2_d**2
@@ -158,7 +158,7 @@ class CartDoublePendulum:
         """Total mechanical energy E = 1/2 q_d^T D q_d + f1 cos th1 + f2 cos th2, in scalars
         (MPPI's energy shaping evaluates it per sample and step)."""
         x = jnp.asarray(x)
-        d1, d2, d3, d4, d5, d6, f1, f2 = self._coefficients()
+        d1, d2, d3, d4, d5, d6, f1, f2 = self.coefficients()
         (_, c1), (_, c2), (_, c12) = self._trig(x)
         p_d, w1, w2 = x[1], x[3], x[5]
         kinetic = 0.5 * (d1 * p_d**2 + d4 * w1**2 + d6 * w2**2) + (
