@@ -104,6 +104,7 @@ class CartDoublePendulum:
 
     # -- terms of eq. (2) ---------------------------------------------------------------
     def coefficients(self):
+        """The constants (d1, ..., d6, f1, f2) of eq. (2) (module docstring: D and G)."""
         m0, m1, m2, L1, L2, g = (self.m0, self.m1, self.m2, self.L1, self.L2, self.g)
         d1 = m0 + m1 + m2
         d2 = (m1 / 2 + m2) * L1
