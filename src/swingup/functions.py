@@ -31,9 +31,17 @@ def _zero(x: jax.Array) -> jax.Array:
     return jnp.zeros((), dtype=x.dtype)
 
 
+class _Sized:
+    """Checks the ``state_dim`` and ``control_dim`` fields of a function wrapper."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "state_dim", positive_int(self.state_dim, "state_dim"))
+        object.__setattr__(self, "control_dim", positive_int(self.control_dim, "control_dim"))
+
+
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
-class System:
+class System(_Sized):
     """A continuous system ``x_dot = ode(x, u)``, ``x`` (state_dim,), ``u`` (control_dim,):
     what ``Discretization`` integrates."""
 
@@ -41,26 +49,18 @@ class System:
     state_dim: int = field(metadata=_static)
     control_dim: int = field(metadata=_static)
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "state_dim", positive_int(self.state_dim, "state_dim"))
-        object.__setattr__(self, "control_dim", positive_int(self.control_dim, "control_dim"))
-
     def ode(self, x: jax.Array, u: jax.Array) -> jax.Array:
         return self.ode_fn(x, u)
 
 
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
-class Dynamics:
+class Dynamics(_Sized):
     """Discrete dynamics ``x_next = step(x, u)`` with their dimensions."""
 
     step_fn: Callable = field(metadata=_static)
     state_dim: int = field(metadata=_static)
     control_dim: int = field(metadata=_static)
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "state_dim", positive_int(self.state_dim, "state_dim"))
-        object.__setattr__(self, "control_dim", positive_int(self.control_dim, "control_dim"))
 
     def step(self, x: jax.Array, u: jax.Array) -> jax.Array:
         return self.step_fn(x, u)
