@@ -29,8 +29,8 @@ being handed to a worker that ``block_until_ready`` waits for.  Each hand-off co
 of microseconds of thread wake-up, more than a warm MPC solve (``swingup.control.realtime``);
 a controller needs its result before it can act, so there is nothing to overlap.
 
-They only take effect before JAX starts its CPU backend (``import swingup`` sets them
-first thing; a program that has already computed with JAX keeps its settings).  An
+They only take effect before JAX starts its CPU backend (``swingup.configure()`` sets them
+when it comes first; a program that has already computed with JAX keeps its settings).  An
 option the user set is never overridden, and ``SWINGUP_XLA_DEFAULTS=0`` turns all off.
 """
 
