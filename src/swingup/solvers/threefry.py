@@ -79,7 +79,9 @@ def normal_at(words: jax.Array, counter: jax.Array, dtype=jnp.float32) -> jax.Ar
     if dtype not in (jnp.float32, jnp.float64):
         raise TypeError(f"standard_normal draws float32 or float64, not {dtype}")
     if jax.dtypes.canonicalize_dtype(dtype) != dtype:
-        raise TypeError("standard_normal: float64 needs jax_enable_x64 (swingup.configure() sets it)")
+        raise TypeError(
+            "standard_normal: float64 needs jax_enable_x64 (swingup.configure() sets it)"
+        )
     y0, y1 = threefry2x32(words, counter, np.uint32(0))
     if dtype == jnp.float32:
         bits = y0

@@ -29,27 +29,18 @@ obeys ``dE/dt = u p_dot`` otherwise.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
 
-from swingup.errors import ConfigError
-from swingup.pytree import checked_dataclass, concrete
+from swingup.pytree import checked_dataclass
+from swingup.systems.mechanics import check_positive
 from swingup.systems.storing import stored
 from swingup.systems.trig import sincos
 
 PHYSICAL_PARAMETERS = ("m0", "m1", "m2", "L1", "L2", "g")
-
-
-def _check_positive(name: str, value) -> None:
-    """Raise a ConfigError for a concrete non-positive or non-finite parameter (batched,
-    array-valued parameters are checked by whoever built them)."""
-    v = concrete(value)
-    if v is not None and v.size == 1 and not (math.isfinite(v.item()) and v.item() > 0.0):
-        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
 
 
 def solve_sym3(a, b, c, d, e, f, r0, r1, r2):
@@ -100,7 +91,7 @@ class CartDoublePendulum:
 
     def __post_init__(self) -> None:
         for name in PHYSICAL_PARAMETERS:
-            _check_positive(name, getattr(self, name))
+            check_positive(name, getattr(self, name))
 
     # -- terms of eq. (2) ---------------------------------------------------------------
     def coefficients(self):
