@@ -406,7 +406,7 @@ def test_an_output_folder_that_cannot_be_looked_at_is_one_line(tmp_path, monkeyp
     """Path.exists raises PermissionError under a folder the user cannot enter."""
     import pathlib
 
-    from swingup.app.runner import prepare_output_dir
+    from swingup.app.output import prepare_output_dir
 
     def denied(self):
         raise PermissionError(13, "Permission denied")

@@ -21,7 +21,6 @@ from swingup.app.runner import (
     RUN_FILES,
     STATE_NAMES,
     RunResult,
-    atomic_open,
     compute_metrics,
     run,
 )
@@ -132,15 +131,6 @@ def test_save_into_unwritable_place_is_a_config_error(result, tmp_path):
     blocker.write_text("not a folder")
     with pytest.raises(ConfigError, match="a-file' is not a folder"):
         result.save(blocker / "run")
-
-
-def test_atomic_write_leaves_nothing_when_interrupted(tmp_path):
-    target = tmp_path / "metrics.json"
-    with pytest.raises(KeyboardInterrupt):
-        with atomic_open(target, "w") as fh:
-            fh.write('{"half": ')
-            raise KeyboardInterrupt
-    assert list(tmp_path.iterdir()) == []
 
 
 def test_to_pandas_one_row_per_state(result):

@@ -223,7 +223,7 @@ def test_success_plot_groups_by_list_valued_factors(tmp_path):
 def test_an_unbounded_force_limit_survives_the_spec_file(tmp_path):
     """u_max = inf is a factor value like any other: spec.json keeps it ("inf", not null),
     so a resumed sweep matches its folder, and its cells run without a limit."""
-    from swingup.app.runner import write_json
+    from swingup.app.output import write_json
     from swingup.app.sweep import _without_speed_settings, cell_config
 
     spec = _spec(factors={"u_max": [float("inf"), 30.0]})

@@ -22,7 +22,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from swingup.app.drawing import PendulumArtist
-from swingup.app.runner import atomic_open
+from swingup.app.output import atomic_open
 from swingup.errors import ConfigError
 
 FORMATS = (".gif", ".mp4")

@@ -35,6 +35,13 @@ from typer.core import TyperCommand, TyperGroup
 
 from swingup.app.config import CONTROLLERS, Config, apply_overrides, load_toml, parse_assignment
 from swingup.app.config import validate as validate_config
+from swingup.app.output import (
+    check_output_file,
+    default_dir,
+    output_dir,
+    prepare_output_dir,
+    removed_if_failed,
+)
 from swingup.app.presets import PRESETS, get_preset
 from swingup.errors import ConfigError
 
@@ -343,60 +350,6 @@ def _checked(config: Config, plant: bool = True) -> Config:
     return check(config, plant=plant)
 
 
-def _timestamp() -> str:
-    return time.strftime("%Y%m%d-%H%M%S")
-
-
-def _fresh_dir(base: Path) -> Path:
-    path, i = base, 1
-    while path.exists():
-        i += 1
-        path = base.with_name(f"{base.name}-{i}")
-    return path
-
-
-def _missing_folders(*paths: Path) -> list[Path]:
-    """The folders among ``paths`` and their parents that do not exist yet, deepest first
-    (one that cannot be looked at counts as existing)."""
-    missing = []
-    for path in paths:
-        for folder in (path, *path.parents):
-            try:
-                if folder.exists():
-                    break
-            except OSError:
-                break
-            missing.append(folder)
-    return sorted(dict.fromkeys(missing), key=lambda f: len(f.parts), reverse=True)
-
-
-@contextmanager
-def _removed_if_failed(*paths: Path) -> Iterator[None]:
-    """If the body fails or is interrupted, remove the folders it created among ``paths``
-    and their parents, where they are still empty."""
-    missing = _missing_folders(*paths)
-    try:
-        yield
-    except BaseException:
-        for folder in missing:
-            try:
-                folder.rmdir()  # only succeeds if empty
-            except OSError:
-                pass
-        raise
-
-
-@contextmanager
-def _output_dir(out: Path | None, default: Path) -> Iterator[Path]:
-    """Create the output folder up front (fail fast) and yield it; if the body fails or is
-    interrupted, remove the folders created here (it and its new parents) while empty."""
-    from swingup.app.runner import prepare_output_dir
-
-    path = out if out is not None else _fresh_dir(default)
-    with _removed_if_failed(path):
-        yield prepare_output_dir(path)
-
-
 def _enable_compilation_cache() -> None:
     """Point JAX's persistent compilation cache at $SWINGUP_CACHE_DIR (default
     ~/.cache/swingup/jax) unless it is set to empty or JAX already has a cache dir."""
@@ -660,14 +613,13 @@ def run(
     with _user_errors():
         flags = _run_flags(controller, x0, steps, seed, horizon, u_max, plant)
         cfg = _checked(resolve_config(preset, config, set_, flags))
-        default = Path("runs") / f"{cfg.preset}-{cfg.controller}-{_timestamp()}"
-        with _removed_if_failed(*([] if animate is None else [animate.parent])):
+        default = default_dir(f"{cfg.preset}-{cfg.controller}")
+        with removed_if_failed(*([] if animate is None else [animate.parent])):
             if animate is not None:
                 from swingup.app.animation import check_animation_path
-                from swingup.app.runner import check_output_file
 
                 check_output_file(check_animation_path(animate), "animation file")
-            with _output_dir(out, default) as out_dir:
+            with output_dir(out, default) as out_dir:
                 _enable_compilation_cache()
                 from swingup.app.runner import run as run_config
 
@@ -690,7 +642,6 @@ def run(
 def _write_run_animation(path: Path, cfg: Config, result) -> None:
     from swingup.app.animation import write_animation
     from swingup.app.build import build_model
-    from swingup.app.runner import prepare_output_dir
 
     prepare_output_dir(path.parent if str(path.parent) else Path("."))
     tr = result.trajectory
@@ -773,8 +724,8 @@ def reproduce(
         cfg = resolve_config(preset, config, set_, flags, default_preset="paper")
         names = tuple(c.strip() for c in controllers.split(",") if c.strip())
         study = None if horizons is None else _int_list(horizons, "--horizons")
-        default = Path("runs") / f"reproduce-{cfg.preset}{'-typo' if typo else ''}-{_timestamp()}"
-        with _output_dir(out, default) as out_dir:
+        default = default_dir(f"reproduce-{cfg.preset}{'-typo' if typo else ''}")
+        with output_dir(out, default) as out_dir:
             _enable_compilation_cache()
             from swingup.app import reproduce as rep
 
@@ -964,8 +915,8 @@ def sweep(
             batch_size=batch_size,
             hold_steps=hold_steps,
         )
-        default = Path("runs") / f"sweep-{cfg.preset}-{_timestamp()}"
-        with _output_dir(out, default) as out_dir:
+        default = default_dir(f"sweep-{cfg.preset}")
+        with output_dir(out, default) as out_dir:
             _enable_compilation_cache()
             done = [0, 0]
 
@@ -1049,8 +1000,8 @@ def plan(
             raise ConfigError(f"--horizon must be a positive integer, got {horizon}")
         if max_iterations < 1:
             raise ConfigError(f"--max-iterations must be a positive integer, got {max_iterations}")
-        default = Path("runs") / f"plan-{cfg.preset}-{_timestamp()}"
-        with _output_dir(out, default) as out_dir:
+        default = default_dir(f"plan-{cfg.preset}")
+        with output_dir(out, default) as out_dir:
             _enable_compilation_cache()
             from swingup.app.planning import plan as plan_config
             from swingup.app.planning import save_plan
@@ -1210,10 +1161,8 @@ def bench(
             from swingup.app.bench import comparison_harnesses
 
             comparison_harnesses()
-        with _removed_if_failed(*([] if json_out is None else [json_out.parent])):
+        with removed_if_failed(*([] if json_out is None else [json_out.parent])):
             if json_out is not None:
-                from swingup.app.runner import check_output_file
-
                 check_output_file(json_out, "--json file")
             from swingup.app.bench import run_bench
 

@@ -260,8 +260,8 @@ def save_plan(result: PlanResult, out_dir: str | os.PathLike) -> Path:
 
     Files are written atomically; ``plan.json`` is written last.
     """
+    from swingup.app.output import prepare_output_dir, write_figure, write_json, write_npz
     from swingup.app.plots import plot_states
-    from swingup.app.runner import prepare_output_dir, write_figure, write_json, write_npz
 
     out = prepare_output_dir(out_dir)
     names = list(result.candidates)

@@ -58,7 +58,7 @@ from swingup.app.build import (
     ddp_settings,
 )
 from swingup.app.config import Config, apply_overrides, validate
-from swingup.app.runner import atomic_open, prepare_output_dir, write_figure, write_json, write_npz
+from swingup.app.output import atomic_open, prepare_output_dir, write_figure, write_json, write_npz
 from swingup.errors import ConfigError
 from swingup.metrics import GOAL_THRESHOLD, episode_metrics, goal_error, ran_away
 from swingup.sim import simulate, simulate_timed

@@ -11,22 +11,19 @@ The run uses ``simulate_timed``: the controller step is compiled (and timed) onc
 each step is timed after ``block_until_ready``, so ``solve_time`` holds per-step compute
 times and ``compile_time_s`` the start-up cost apart.
 
-On disk every file is written to a temporary name in the output folder and then renamed
-(``os.replace``), so an interrupted save never leaves a truncated file under a final
-name; ``metrics.json`` is written last, so its presence marks a complete run folder.
+``RunResult.save`` writes each file atomically (``swingup.app.output``), so an interrupted
+save never leaves a truncated file under a final name; ``metrics.json`` is written last,
+so its presence marks a complete run folder.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import tempfile
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -34,7 +31,7 @@ import numpy as np
 
 from swingup.app.build import build_controller, build_plant
 from swingup.app.config import Config, validate
-from swingup.errors import ConfigError
+from swingup.app.output import prepare_output_dir, write_figure, write_json, write_npz, writing
 from swingup.metrics import episode_metrics, goal_error
 from swingup.sim import ClosedLoop, simulate_timed
 from swingup.status import Status
@@ -113,7 +110,7 @@ class RunResult:
             "plan_cost": np.asarray(tr.info.cost, dtype=float),
             "effective_samples": np.asarray(tr.info.effective_samples, dtype=float),
         }
-        with _writing(out):
+        with writing(out):
             write_npz(out / "trajectory.npz", arrays)
             write_json(out / "config.json", self.config.to_dict())
             write_figure(out / "states.png", self.plot())
@@ -192,101 +189,3 @@ def _title(config: Config, metrics: dict[str, Any]) -> str:
     reached = metrics.get("steps_to_goal")
     outcome = f"goal at step {reached}" if reached is not None else "goal not reached"
     return f"{config.preset} / {config.controller} from x0 = [{x0}]: {outcome}"
-
-
-# --- output folder and atomic writes ------------------------------------------------------
-
-
-def prepare_output_dir(out_dir: str | os.PathLike, what: str = "output directory") -> Path:
-    """Create ``out_dir`` (and parents) and check that it is writable; ``what`` names it
-    in the error."""
-    out = Path(out_dir)
-    try:
-        blocking = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
-        if blocking is not None:
-            raise ConfigError(f"cannot use {what} {str(out)!r}: {str(blocking)!r} is not a folder")
-        out.mkdir(parents=True, exist_ok=True)
-        probe = tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-", delete=True)
-        probe.close()
-    except OSError as err:
-        raise ConfigError(f"cannot write to {what} {str(out)!r}: {err.strerror or err}") from None
-    return out
-
-
-def check_output_file(path: str | os.PathLike, what: str) -> Path:
-    """``path`` as a ``Path`` once its folder exists and is writable (``prepare_output_dir``)
-    and it is not itself a folder: checked before a long run, not after it."""
-    path = Path(path)
-    if path.is_dir():
-        raise ConfigError(f"{what} {str(path)!r} is a directory: give a file name")
-    prepare_output_dir(path.parent, f"the {what}'s folder")
-    return path
-
-
-@contextmanager
-def _writing(out: Path) -> Iterator[None]:
-    try:
-        yield
-    except OSError as err:
-        raise ConfigError(
-            f"cannot write to output directory {str(out)!r}: {err.strerror or err}"
-        ) from None
-
-
-@contextmanager
-def atomic_open(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
-    """Open a temporary file next to ``path``; on success rename it to ``path``.
-
-    On any exception (KeyboardInterrupt included) the temporary file is removed and
-    ``path`` is left as it was.
-    """
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
-        with os.fdopen(fd, mode) as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def write_json(path: str | os.PathLike, data: Any) -> None:
-    """Strict JSON (non-finite floats become null), atomically."""
-    text = json.dumps(_strict_json(data), indent=2, allow_nan=False) + "\n"
-    with atomic_open(path, "w") as fh:
-        fh.write(text)
-
-
-def write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> None:
-    with atomic_open(path, "wb") as fh:
-        np.savez(fh, **arrays)
-
-
-def write_figure(path: str | os.PathLike, fig) -> None:
-    with atomic_open(path, "wb") as fh:
-        fig.savefig(fh, format=Path(path).suffix.lstrip(".") or "png")
-
-
-def _strict_json(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _strict_json(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_strict_json(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value

@@ -293,7 +293,7 @@ def episode_outcome(
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
-    from swingup.app.runner import atomic_open
+    from swingup.app.output import atomic_open
 
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
@@ -411,7 +411,7 @@ def run_sweep(
 
     ``progress(done, total)`` counts episodes (finished chunks found on disk count as done).
     """
-    from swingup.app.runner import prepare_output_dir, write_json
+    from swingup.app.output import prepare_output_dir, write_json
 
     check_spec(spec)
     out = prepare_output_dir(out)
@@ -474,7 +474,7 @@ def read_rows(paths: Iterable[str | os.PathLike]) -> list[dict[str, str]]:
 
 def merge(spec: SweepSpec, out: Path, tasks: list[ChunkTask]) -> dict[str, Any]:
     """Concatenate the chunk files into ``episodes.csv``; write summary and plots."""
-    from swingup.app.runner import atomic_open, write_json
+    from swingup.app.output import atomic_open, write_json
 
     rows = read_rows(t.path for t in tasks)
     with atomic_open(out / "episodes.csv", "w") as fh:
@@ -605,7 +605,7 @@ def plot_success_vs_factors(summary: dict[str, Any], out: Path) -> list[Path]:
     rate (Wilson 95 % bars) against the factor, one line per value of the other factors."""
     import matplotlib
 
-    from swingup.app.runner import write_figure
+    from swingup.app.output import write_figure
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -650,7 +650,7 @@ def plot_success_map(spec: SweepSpec, rows: list[dict[str, str]], out: Path) -> 
     failure; one panel per cell."""
     import matplotlib
 
-    from swingup.app.runner import write_figure
+    from swingup.app.output import write_figure
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
