@@ -363,7 +363,7 @@ def test_bench_checks_its_json_path_before_benchmarking(tmp_path):
 
 
 def test_a_run_that_diverged_or_fell_back_says_so():
-    from swingup.app.cli import run_warnings
+    from swingup.app.cli.run import run_warnings
 
     calm = {"steps": 100, "fallback_steps": 3, "first_nonfinite_state_step": None}
     assert run_warnings(calm) == []
@@ -375,7 +375,7 @@ def test_a_run_that_diverged_or_fell_back_says_so():
 
 
 def test_a_run_that_ran_away_to_huge_finite_states_says_so():
-    from swingup.app.cli import run_warnings, summary_rows
+    from swingup.app.cli.run import run_warnings, summary_rows
 
     metrics = {"steps": 10, "fallback_steps": 0, "first_nonfinite_state_step": None,
                "max_abs_position_or_rate": 1.5e39, "final_cart_position": -1.5e39}  # fmt: skip

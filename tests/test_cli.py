@@ -317,7 +317,7 @@ def test_the_console_entry_point_ends_at_once_after_ctrl_c(tmp_path, monkeypatch
 
 def test_tables_print_brackets_literally(capsys):
     """Table cells are plain text: units in brackets are not taken for rich markup."""
-    from swingup.app.cli import _print_table
+    from swingup.app.cli.console import _print_table
 
     _print_table("title [x]", [("pieces [ms]", "sampling [ms] 0.1")])
     out = capsys.readouterr().out
@@ -329,7 +329,7 @@ def test_bench_compare_prints_ratios_with_their_rounds(capsys):
     import json
     from pathlib import Path
 
-    from swingup.app.cli import _comparison_rows, _print_comparison
+    from swingup.app.cli.bench import _comparison_rows, _print_comparison
 
     bench = Path(__file__).resolve().parents[1] / "benchmarks" / "bench.json"
     compare = json.loads(bench.read_text())["compare"]

@@ -1,0 +1,87 @@
+"""``swingup presets`` (list the presets, or print one) and ``swingup show-config`` (the
+resolved and checked config of ``swingup run``'s options), as TOML or JSON."""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated
+
+import typer
+
+from swingup.app.cli.common import (
+    ConfigOpt,
+    ControllerOpt,
+    HorizonOpt,
+    PlantOpt,
+    PresetOpt,
+    SeedOpt,
+    SetOpt,
+    StepsOpt,
+    UMaxOpt,
+    X0Opt,
+    _Command,
+    _user_errors,
+    app,
+)
+from swingup.app.cli.resolve import _checked, _run_flags, resolve_config
+from swingup.app.config import Config
+from swingup.app.presets import PRESETS, get_preset
+from swingup.app.toml_out import config_to_toml
+from swingup.errors import ConfigError
+
+PRESET_SUMMARIES = {
+    "default": "our recommendation: 2 s horizon, 30 N limit, cos-angle cost, accurate plant",
+    "paper": "the paper authors' pendulum and settings exactly (semi-implicit Euler, H = 10)",
+    "bogdanov": "the heavier Bogdanov (2004) pendulum, RK4, otherwise as 'paper'",
+    "gymnasium": "Gymnasium's MuJoCo double pendulum as the plant, our model identified to it",
+}
+
+
+FormatOpt = Annotated[str, typer.Option("--format", "-f", help="toml or json.")]
+
+
+def _dump(config: Config, fmt: str) -> str:
+    if fmt == "json":
+        return json.dumps(config.to_dict(), indent=2)
+    if fmt == "toml":
+        return config_to_toml(config)
+    raise ConfigError(f"unknown format {fmt!r}; choose toml or json")
+
+
+@app.command(cls=_Command)
+def presets(
+    name: Annotated[str | None, typer.Argument(help="Print this preset's full config.")] = None,
+    fmt: FormatOpt = "toml",
+) -> None:
+    """List the presets, or print one as a config file to copy and edit."""
+    with _user_errors():
+        if name is None:
+            width = max(map(len, PRESETS))
+            for key, factory in PRESETS.items():
+                doc = (factory.__doc__ or "").strip().splitlines()
+                summary = PRESET_SUMMARIES.get(key) or (doc[0] if doc else "")
+                typer.echo(f"{key:<{width}}  {summary}")
+            return
+        typer.echo(_dump(get_preset(name), fmt))
+
+
+@app.command("show-config", cls=_Command)
+def show_config(
+    preset: PresetOpt = None,
+    controller: ControllerOpt = None,
+    x0: X0Opt = None,
+    steps: StepsOpt = None,
+    seed: SeedOpt = None,
+    horizon: HorizonOpt = None,
+    u_max: UMaxOpt = None,
+    plant: PlantOpt = None,
+    config: ConfigOpt = None,
+    set_: SetOpt = None,
+    fmt: FormatOpt = "toml",
+) -> None:
+    """Print the resolved and checked config (the options of `run`) as TOML or JSON."""
+    with _user_errors():
+        flags = _run_flags(controller, x0, steps, seed, horizon, u_max, plant)
+        cfg = resolve_config(preset, config, set_, flags)
+        # a MuJoCo plant needs its extra; what it is given is checked by validate
+        typer.echo(_dump(_checked(cfg, plant=cfg.plant.engine == "swingup"), fmt))
