@@ -317,9 +317,9 @@ def test_the_console_entry_point_ends_at_once_after_ctrl_c(tmp_path, monkeypatch
 
 def test_tables_print_brackets_literally(capsys):
     """Table cells are plain text: units in brackets are not taken for rich markup."""
-    from swingup.app.cli.console import _print_table
+    from swingup.app.cli.console import print_table
 
-    _print_table("title [x]", [("pieces [ms]", "sampling [ms] 0.1")])
+    print_table("title [x]", [("pieces [ms]", "sampling [ms] 0.1")])
     out = capsys.readouterr().out
     assert "title [x]" in out and "pieces [ms]" in out and "sampling [ms] 0.1" in out
 
@@ -329,11 +329,11 @@ def test_bench_compare_prints_ratios_with_their_rounds(capsys):
     import json
     from pathlib import Path
 
-    from swingup.app.cli.bench import _comparison_rows, _print_comparison
+    from swingup.app.cli.bench import comparison_rows, print_comparison
 
     bench = Path(__file__).resolve().parents[1] / "benchmarks" / "bench.json"
     compare = json.loads(bench.read_text())["compare"]
-    croc, torch = _comparison_rows(compare)
+    croc, torch = comparison_rows(compare)
     row = compare["crocoddyl"]["H10"]
     lo, hi = row["ratio_crocoddyl_best_over_swingup_ilqr_range"]
     value = row["ratio_crocoddyl_best_over_swingup_ilqr"]
@@ -350,7 +350,7 @@ def test_bench_compare_prints_ratios_with_their_rounds(capsys):
         assert ("NaN controls" in text) != compare["pytorch_mppi"][label][
             "pytorch_mppi_controls_finite"
         ]
-    _print_comparison(compare)
+    print_comparison(compare)
     out = capsys.readouterr().out
     assert "pinocchio's ABA" in out and "K4096-H50" in out
 

@@ -260,7 +260,13 @@ def save_plan(result: PlanResult, out_dir: str | os.PathLike) -> Path:
 
     Files are written atomically; ``plan.json`` is written last.
     """
-    from swingup.app.output import prepare_output_dir, write_figure, write_json, write_npz
+    from swingup.app.output import (
+        prepare_output_dir,
+        write_figure,
+        write_json,
+        write_npz,
+        writing,
+    )
     from swingup.app.plots import plot_states
 
     out = prepare_output_dir(out_dir)
@@ -280,7 +286,7 @@ def save_plan(result: PlanResult, out_dir: str | os.PathLike) -> Path:
         "max_abs_u": float(np.max(np.abs(result.controls))),
         **result.details,
     }
-    try:
+    with writing(out):
         write_npz(
             out / "plan.npz",
             {
@@ -303,8 +309,4 @@ def save_plan(result: PlanResult, out_dir: str | os.PathLike) -> Path:
         fig = plot_states(t, result.states, result.controls, errors, title=title, u_max=u_max)
         write_figure(out / "plan.png", fig)
         write_json(out / "plan.json", summary)
-    except OSError as err:
-        raise ConfigError(
-            f"cannot write to output directory {str(out)!r}: {err.strerror or err}"
-        ) from None
     return out

@@ -10,8 +10,8 @@ from typing import Annotated
 
 import typer
 
-from swingup.app.cli.common import _Command, _flag, _user_errors, app
-from swingup.app.cli.console import _print_table
+from swingup.app.cli.common import Command, app, flag, user_errors
+from swingup.app.cli.console import print_table
 from swingup.app.output import check_output_file, removed_if_failed
 from swingup.errors import ConfigError
 
@@ -24,7 +24,7 @@ def _threads(row: dict) -> str:
     return f"1 thread {one}, 2 threads {row['swingup_2_threads_warm_median_ms']:.3f} ms"
 
 
-def _comparison_rows(compare: dict) -> tuple[list, list]:
+def comparison_rows(compare: dict) -> tuple[list, list]:
     """The rows of ``swingup bench --compare``'s two tables (crocoddyl and the hand-written
     Numba iLQR; pytorch_mppi and the hand-written Numba MPPI): warm
     medians over the interleaved rounds and the ratios (median of the per-round ratios,
@@ -66,30 +66,30 @@ def _comparison_rows(compare: dict) -> tuple[list, list]:
     return croc, torch
 
 
-def _print_comparison(compare: dict) -> None:
+def print_comparison(compare: dict) -> None:
     dyn = compare["dynamics_vs_pinocchio_aba"]
     typer.echo(
         f"accelerations vs pinocchio's ABA: max error {dyn['max_abs_error']:.1e} "
         f"(|a| up to {dyn['max_abs_acceleration']:.0f})"
     )
-    croc, torch = _comparison_rows(compare)
-    _print_table(
+    croc, torch = comparison_rows(compare)
+    print_table(
         "crocoddyl and a hand-written Numba iLQR, same problem and states "
         "(medians of interleaved rounds; ratio > 1: swingup faster)",
         croc,
     )
-    _print_table(
+    print_table(
         "pytorch_mppi (float32) and a hand-written Numba MPPI, same states "
         "(medians of interleaved rounds)",
         torch,
     )
 
 
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def bench(
     quick: Annotated[
         bool,
-        _flag("--quick", help="Fewer cases (H = 10 and MPPI K = 1024), fewer calls."),
+        flag("--quick", help="Fewer cases (H = 10 and MPPI K = 1024), fewer calls."),
     ] = False,
     steps: Annotated[
         int,
@@ -101,14 +101,14 @@ def bench(
     ] = 200,
     compare: Annotated[
         bool,
-        _flag("--compare", help="Also time crocoddyl and pytorch_mppi (pip install '.\\[bench]')."),
+        flag("--compare", help="Also time crocoddyl and pytorch_mppi (pip install '.\\[bench]')."),
     ] = False,
     json_out: Annotated[
         Path | None, typer.Option("--json", help="Also write the figures to this JSON file.")
     ] = None,
 ) -> None:
     """Time the solvers and the compiled controller step (see swingup.app.bench)."""
-    with _user_errors():
+    with user_errors():
         if steps < 2:
             raise ConfigError(f"--steps must be at least 2, got {steps}")
         if compare:
@@ -149,7 +149,7 @@ def bench(
                     f"compile {r['compile_s']:.1f} s; {extra}; pieces [ms]: {pieces}{warning}",
                 )
             )
-        _print_table("warm MPC step, median over the episode", rows)
+        print_table("warm MPC step, median over the episode", rows)
         batched = [
             (
                 name,
@@ -159,9 +159,9 @@ def bench(
             )
             for name, b in report["batched"].items()
         ]
-        _print_table("closed-loop episodes, all in one compiled call", batched)
+        print_table("closed-loop episodes, all in one compiled call", batched)
         if "compare" in report:
-            _print_comparison(report["compare"])
+            print_comparison(report["compare"])
         if json_out is not None:
             json_out.write_text(json.dumps(report, indent=2))
             typer.echo(f"written: {json_out}")

@@ -50,8 +50,8 @@ def _no_bool_metavar(option: Any) -> Any:
     return option
 
 
-class _Command(TyperCommand):
-    """A command whose ``--help`` is listed like the other flags (``_flag``)."""
+class Command(TyperCommand):
+    """A command whose ``--help`` is listed like the other flags (``flag``)."""
 
     def get_help_option(self, ctx):
         return _no_bool_metavar(super().get_help_option(ctx))
@@ -120,7 +120,7 @@ app = typer.Typer(
 )
 
 
-def _flag(*names: str, **settings: Any) -> Any:
+def flag(*names: str, **settings: Any) -> Any:
     """``typer.Option`` for an on/off flag, listed without ``<bool>`` (``_no_bool_metavar``)."""
     return typer.Option(*names, metavar="", **settings)
 
@@ -138,7 +138,7 @@ def _main(
     ctx: typer.Context,
     version: Annotated[
         bool,
-        _flag("--version", callback=_version, is_eager=True, help="Print the version."),
+        flag("--version", callback=_version, is_eager=True, help="Print the version."),
     ] = False,
 ) -> None:
     """Swing up a double pendulum on a cart with DDP, iLQR or MPPI (JAX)."""
@@ -160,7 +160,7 @@ def _fail(message: str) -> None:
 
 
 @contextmanager
-def _user_errors() -> Iterator[None]:
+def user_errors() -> Iterator[None]:
     """ConfigError -> one line + exit 2; Ctrl-C -> one line + exit 130."""
     try:
         yield
@@ -224,7 +224,7 @@ PlantOpt = Annotated[
 # --- compilation cache ---------------------------------------------------------------------
 
 
-def _enable_compilation_cache() -> None:
+def enable_compilation_cache() -> None:
     """Point JAX's persistent compilation cache at $SWINGUP_CACHE_DIR (default
     ~/.cache/swingup/jax) unless it is set to empty or JAX already has a cache dir."""
     import jax

@@ -20,7 +20,7 @@ def _stdout_console():
 
 
 @contextmanager
-def _step_progress(total: int) -> Iterator[Callable[[int, int], None]]:
+def step_progress(total: int) -> Iterator[Callable[[int, int], None]]:
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -52,7 +52,7 @@ def _step_progress(total: int) -> Iterator[Callable[[int, int], None]]:
 
 
 @contextmanager
-def _spinner(message: str) -> Iterator[None]:
+def spinner(message: str) -> Iterator[None]:
     console = _stderr_console()
     if not console.is_terminal:
         yield
@@ -61,7 +61,7 @@ def _spinner(message: str) -> Iterator[None]:
         yield
 
 
-def _print_table(title: str, rows: list[tuple[str, str]]) -> None:
+def print_table(title: str, rows: list[tuple[str, str]]) -> None:
     """Label and value columns; values right-aligned while they are short (figures),
     left-aligned when one is a sentence that will wrap."""
     from rich.table import Table

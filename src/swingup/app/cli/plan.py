@@ -9,24 +9,24 @@ from typing import Annotated
 import typer
 
 from swingup.app.cli.common import (
+    Command,
     ConfigOpt,
     PresetOpt,
     SetOpt,
     UMaxOpt,
     X0Opt,
-    _Command,
-    _enable_compilation_cache,
-    _flag,
-    _user_errors,
     app,
+    enable_compilation_cache,
+    flag,
+    user_errors,
 )
-from swingup.app.cli.console import _print_table, _spinner
-from swingup.app.cli.resolve import _x0, parse_numbers, resolve_config
+from swingup.app.cli.console import print_table, spinner
+from swingup.app.cli.resolve import parse_numbers, parse_x0, resolve_config
 from swingup.app.output import default_dir, output_dir
 from swingup.errors import ConfigError
 
 
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def plan(
     preset: PresetOpt = None,
     x0: X0Opt = None,
@@ -52,7 +52,7 @@ def plan(
         typer.Option("--guesses", help="Initial guesses to try: any of zeros,random,mpc."),
     ] = "zeros,random,mpc",
     polish: Annotated[
-        bool, _flag("--polish/--no-polish", help="Refine the best plan with full DDP.")
+        bool, flag("--polish/--no-polish", help="Refine the best plan with full DDP.")
     ] = False,
     max_iterations: Annotated[
         int, typer.Option("--max-iterations", help="iLQR iteration cap per guess.")
@@ -70,10 +70,10 @@ def plan(
     config.json and plan.png.  The cost is the config's: sum e'Qe + R u^2 over N steps plus
     terminal_scale * e'Qe at the end.
     """
-    with _user_errors():
+    with user_errors():
         q_values = None if q is None else parse_numbers(q, "--Q", 6)
         flags = {"cost.Q": q_values, "cost.R": r, "cost.terminal_scale": terminal_scale}
-        flags.update(x0=_x0(x0), u_max=u_max)
+        flags.update(x0=parse_x0(x0), u_max=u_max)
         cfg = resolve_config(preset, config, set_, flags)
         from swingup.app.planning import GUESSES
 
@@ -88,12 +88,12 @@ def plan(
             raise ConfigError(f"--max-iterations must be a positive integer, got {max_iterations}")
         default = default_dir(f"plan-{cfg.preset}")
         with output_dir(out, default) as out_dir:
-            _enable_compilation_cache()
+            enable_compilation_cache()
             from swingup.app.planning import plan as plan_config
             from swingup.app.planning import save_plan
 
             t0 = time.perf_counter()
-            with _spinner("planning (the first call compiles the solvers)"):
+            with spinner("planning (the first call compiles the solvers)"):
                 result = plan_config(
                     cfg,
                     horizon=horizon,
@@ -108,7 +108,7 @@ def plan(
             (f"{name}{'  <- best' if name == result.initial_guess else ''}", f"{cost:.4f}")
             for name, cost in result.candidates.items()
         ]
-        _print_table(f"iLQR cost from each initial guess, N = {result.horizon}:", rows)
+        print_table(f"iLQR cost from each initial guess, N = {result.horizon}:", rows)
         polished = ", polished with DDP" if result.polished else ""
         typer.echo(
             f"cost J = {result.cost:.4f} (initial guess: {result.initial_guess}{polished}; "

@@ -9,6 +9,7 @@ from typing import Annotated
 import typer
 
 from swingup.app.cli.common import (
+    Command,
     ConfigOpt,
     ControllerOpt,
     HorizonOpt,
@@ -19,11 +20,10 @@ from swingup.app.cli.common import (
     StepsOpt,
     UMaxOpt,
     X0Opt,
-    _Command,
-    _user_errors,
     app,
+    user_errors,
 )
-from swingup.app.cli.resolve import _checked, _run_flags, resolve_config
+from swingup.app.cli.resolve import checked_config, resolve_config, run_flags
 from swingup.app.config import Config
 from swingup.app.presets import PRESETS, get_preset
 from swingup.app.toml_out import config_to_toml
@@ -48,13 +48,13 @@ def _dump(config: Config, fmt: str) -> str:
     raise ConfigError(f"unknown format {fmt!r}; choose toml or json")
 
 
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def presets(
     name: Annotated[str | None, typer.Argument(help="Print this preset's full config.")] = None,
     fmt: FormatOpt = "toml",
 ) -> None:
     """List the presets, or print one as a config file to copy and edit."""
-    with _user_errors():
+    with user_errors():
         if name is None:
             width = max(map(len, PRESETS))
             for key, factory in PRESETS.items():
@@ -65,7 +65,7 @@ def presets(
         typer.echo(_dump(get_preset(name), fmt))
 
 
-@app.command("show-config", cls=_Command)
+@app.command("show-config", cls=Command)
 def show_config(
     preset: PresetOpt = None,
     controller: ControllerOpt = None,
@@ -80,8 +80,8 @@ def show_config(
     fmt: FormatOpt = "toml",
 ) -> None:
     """Print the resolved and checked config (the options of `run`) as TOML or JSON."""
-    with _user_errors():
-        flags = _run_flags(controller, x0, steps, seed, horizon, u_max, plant)
+    with user_errors():
+        flags = run_flags(controller, x0, steps, seed, horizon, u_max, plant)
         cfg = resolve_config(preset, config, set_, flags)
         # a MuJoCo plant needs its extra; what it is given is checked by validate
-        typer.echo(_dump(_checked(cfg, plant=cfg.plant.engine == "swingup"), fmt))
+        typer.echo(_dump(checked_config(cfg, plant=cfg.plant.engine == "swingup"), fmt))

@@ -10,17 +10,17 @@ from typing import Annotated
 import typer
 
 from swingup.app.cli.common import (
+    Command,
     ConfigOpt,
     SeedOpt,
     SetOpt,
     StepsOpt,
-    _Command,
-    _enable_compilation_cache,
-    _flag,
-    _user_errors,
     app,
+    enable_compilation_cache,
+    flag,
+    user_errors,
 )
-from swingup.app.cli.console import _print_table, _spinner, _step_progress
+from swingup.app.cli.console import print_table, spinner, step_progress
 from swingup.app.cli.resolve import resolve_config
 from swingup.app.output import default_dir, output_dir
 from swingup.app.presets import PRESETS
@@ -39,7 +39,7 @@ def _int_list(text: str, name: str) -> tuple[int, ...]:
         ) from None
 
 
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def reproduce(
     preset: Annotated[
         str | None,
@@ -48,14 +48,14 @@ def reproduce(
     runs: Annotated[int, typer.Option("--runs", "-r", help="Runs per controller and start.")] = 10,
     steps: StepsOpt = None,
     typo: Annotated[
-        bool, _flag("--typo", help="Use the paper's printed (wrong) gravity term.")
+        bool, flag("--typo", help="Use the paper's printed (wrong) gravity term.")
     ] = False,
     controllers: Annotated[
         str, typer.Option("--controllers", help="Comma-separated, from ddp,ilqr,mppi.")
     ] = "ddp,ilqr,mppi",
     batched: Annotated[
         bool,
-        _flag(
+        flag(
             "--batched",
             help="Simulate all runs of a controller in one vmap-ed call (pays off on many "
             "cores or an accelerator; on a 2-core CPU the default, every run timed, is faster).",
@@ -77,7 +77,7 @@ def reproduce(
     config: ConfigOpt = None,
     set_: SetOpt = None,
     animations: Annotated[
-        bool, _flag("--animations/--no-animations", help="Write the GIFs.")
+        bool, flag("--animations/--no-animations", help="Write the GIFs.")
     ] = True,
     out: Annotated[
         Path | None,
@@ -91,7 +91,7 @@ def reproduce(
     DDP, iLQR and MPPI from the three initial states of eq. (14), --runs seeds each.
     Writes raw.npz and config.json too; `swingup plot DIR` rebuilds the rest from them.
     """
-    with _user_errors():
+    with user_errors():
         flags = dict(seed=seed, steps=steps)
         if typo:
             flags["model.gravity_typo"] = True
@@ -100,11 +100,11 @@ def reproduce(
         study = None if horizons is None else _int_list(horizons, "--horizons")
         default = default_dir(f"reproduce-{cfg.preset}{'-typo' if typo else ''}")
         with output_dir(out, default) as out_dir:
-            _enable_compilation_cache()
+            enable_compilation_cache()
             from swingup.app import reproduce as rep
 
             t0 = time.perf_counter()
-            with _step_progress(1) as progress:
+            with step_progress(1) as progress:
 
                 def report(text: str, done: int, total: int) -> None:
                     progress(done, total, text)
@@ -127,26 +127,26 @@ def _print_reproduce_summary(out_dir: Path, raw) -> None:
     rows = [(row["controller"], f"{1e3 * row['first5_mean_s']:.3g} ms / "
              f"{1e3 * row['all_mean_s']:.3g} ms (compile {row['compile_s']:.1f} s)")
             for row in rep.table1(raw)]  # fmt: skip
-    _print_table("Table I: time per MPC step, first 5 / all steps", rows)
+    print_table("Table I: time per MPC step, first 5 / all steps", rows)
     claims = [(c["claim"], c["verdict"]) for c in rep.verdicts(raw)]
-    _print_table("The paper's claims", claims)
+    print_table("The paper's claims", claims)
 
 
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def plot(
     folder: Annotated[Path, typer.Argument(help="A folder written by `swingup reproduce`.")],
     animations: Annotated[
-        bool, _flag("--animations/--no-animations", help="Write the GIFs.")
+        bool, flag("--animations/--no-animations", help="Write the GIFs.")
     ] = True,
 ) -> None:
     """Rebuild a reproduce folder's tables, figures, GIFs and report.md.
 
     From its raw.npz and config.json alone, without rerunning anything."""
-    with _user_errors():
+    with user_errors():
         from swingup.app import reproduce as rep
 
         raw, cfg = rep.load(folder)
-        with _spinner("plotting"):
+        with spinner("plotting"):
             rep.write_outputs(folder, raw, cfg, animations=animations)
         _print_reproduce_summary(folder, raw)
         typer.echo(f"report: {folder / 'report.md'}")

@@ -97,19 +97,19 @@ def resolve_config(
 X0_LABELS = "p, p_dot, th1, th1_dot, th2, th2_dot in m, m/s, rad, rad/s"
 
 
-def _x0(text: str | None) -> list[float] | None:
+def parse_x0(text: str | None) -> list[float] | None:
     return None if text is None else parse_numbers(text, "--x0", 6, X0_LABELS)
 
 
-def _run_flags(controller, x0, steps, seed, horizon, u_max, plant) -> dict[str, Any]:
+def run_flags(controller, x0, steps, seed, horizon, u_max, plant) -> dict[str, Any]:
     """The config keys of `run`'s dedicated flags (None where a flag is not given)."""
     return {
-        "controller": controller, "x0": _x0(x0), "steps": steps, "seed": seed,
+        "controller": controller, "x0": parse_x0(x0), "steps": steps, "seed": seed,
         "horizon": horizon, "u_max": u_max, "plant.engine": plant,
     }  # fmt: skip
 
 
-def _checked(config: Config, plant: bool = True) -> Config:
+def checked_config(config: Config, plant: bool = True) -> Config:
     """``config`` once its controller (and ``plant``: its plant) could be built, so the
     solvers' own checks ran, before any output is written."""
     from swingup.app.build import check

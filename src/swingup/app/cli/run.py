@@ -15,6 +15,7 @@ from typing import Annotated, Any
 import typer
 
 from swingup.app.cli.common import (
+    Command,
     ConfigOpt,
     ControllerOpt,
     HorizonOpt,
@@ -25,13 +26,12 @@ from swingup.app.cli.common import (
     StepsOpt,
     UMaxOpt,
     X0Opt,
-    _Command,
-    _enable_compilation_cache,
-    _user_errors,
     app,
+    enable_compilation_cache,
+    user_errors,
 )
-from swingup.app.cli.console import _print_table, _spinner, _step_progress
-from swingup.app.cli.resolve import _checked, _run_flags, resolve_config
+from swingup.app.cli.console import print_table, spinner, step_progress
+from swingup.app.cli.resolve import checked_config, resolve_config, run_flags
 from swingup.app.config import Config
 from swingup.app.output import (
     check_output_file,
@@ -107,7 +107,7 @@ def run_warnings(metrics: dict[str, Any]) -> list[str]:
     return warnings
 
 
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def run(
     preset: PresetOpt = None,
     controller: ControllerOpt = None,
@@ -135,9 +135,9 @@ def run(
     Writes metrics.json, trajectory.npz, config.json and states.png into the output folder
     and prints a summary.  Config precedence: preset < --config < --set < flags.
     """
-    with _user_errors():
-        flags = _run_flags(controller, x0, steps, seed, horizon, u_max, plant)
-        cfg = _checked(resolve_config(preset, config, set_, flags))
+    with user_errors():
+        flags = run_flags(controller, x0, steps, seed, horizon, u_max, plant)
+        cfg = checked_config(resolve_config(preset, config, set_, flags))
         default = default_dir(f"{cfg.preset}-{cfg.controller}")
         with removed_if_failed(*([] if animate is None else [animate.parent])):
             if animate is not None:
@@ -145,11 +145,11 @@ def run(
 
                 check_output_file(check_animation_path(animate), "animation file")
             with output_dir(out, default) as out_dir:
-                _enable_compilation_cache()
+                enable_compilation_cache()
                 from swingup.app.runner import run as run_config
 
                 t0 = time.perf_counter()
-                with _step_progress(cfg.steps) as progress:
+                with step_progress(cfg.steps) as progress:
                     result = run_config(cfg, progress)
                 wall = time.perf_counter() - t0
                 result.metrics["wall_time_s"] = wall
@@ -158,7 +158,7 @@ def run(
                 _write_run_animation(animate, cfg, result)
         steps_text = f"{cfg.steps} step{'' if cfg.steps == 1 else 's'}"
         title = f"{cfg.preset} / {cfg.controller}: {steps_text} of {cfg.dt:g} s"
-        _print_table(title, summary_rows(result.metrics) + [("wall time", f"{wall:.1f} s")])
+        print_table(title, summary_rows(result.metrics) + [("wall time", f"{wall:.1f} s")])
         for warning in run_warnings(result.metrics):
             typer.echo(warning, err=True)
         typer.echo(f"results: {out_dir}")
@@ -170,7 +170,7 @@ def _write_run_animation(path: Path, cfg: Config, result) -> None:
 
     prepare_output_dir(path.parent if str(path.parent) else Path("."))
     tr = result.trajectory
-    with _spinner(f"writing {path}"):
+    with spinner(f"writing {path}"):
         write_animation(
             path, build_model(cfg), tr.states, tr.controls, cfg.dt,
             title=f"{cfg.preset} / {cfg.controller}",

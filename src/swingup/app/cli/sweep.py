@@ -15,17 +15,17 @@ import typer
 
 from swingup.app.cli.common import (
     EXIT_INTERRUPTED,
+    Command,
     ConfigOpt,
     PresetOpt,
     SeedOpt,
     SetOpt,
     StepsOpt,
-    _Command,
-    _enable_compilation_cache,
-    _user_errors,
     app,
+    enable_compilation_cache,
+    user_errors,
 )
-from swingup.app.cli.console import _step_progress
+from swingup.app.cli.console import step_progress
 from swingup.app.cli.resolve import PRESET_IS_NOT_A_SETTING, parse_numbers, resolve_config
 from swingup.app.config import CONTROLLERS, parse_assignment
 from swingup.app.output import default_dir, output_dir
@@ -47,7 +47,7 @@ def _dotted(tree: dict, key: str):
     return tree
 
 
-@app.command(cls=_Command)
+@app.command(cls=Command)
 def sweep(
     preset: PresetOpt = None,
     controller: Annotated[
@@ -125,7 +125,7 @@ def sweep(
     Writes episodes.csv (one row per episode), summary.json/summary.md (success rates with
     95 % intervals, failures by cause), success_vs_FACTOR.png and success_map.png.
     """
-    with _user_errors():
+    with user_errors():
         flags = dict(steps=steps, seed=seed)
         if impulse_step is not None:
             flags["plant.impulse_step"] = impulse_step
@@ -171,7 +171,7 @@ def sweep(
         )
         default = default_dir(f"sweep-{cfg.preset}")
         with output_dir(out, default) as out_dir:
-            _enable_compilation_cache()
+            enable_compilation_cache()
             done = [0, 0]
 
             def progress(d: int, t: int) -> None:
@@ -179,7 +179,7 @@ def sweep(
                 update(d, t)
 
             try:
-                with _step_progress(episodes) as update:
+                with step_progress(episodes) as update:
                     summary = run_sweep(spec, out_dir, workers=workers, progress=progress)
             except KeyboardInterrupt:
                 typer.echo(
