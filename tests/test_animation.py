@@ -11,6 +11,9 @@ from matplotlib.figure import Figure
 
 from swingup.app.drawing import PendulumArtist, render_rgb, rod_points
 from swingup.systems import CartDoublePendulum
+from swingup.systems.acrobot import Acrobot
+from swingup.systems.cart_pendulum import CartPendulum
+from swingup.systems.pendulum import Pendulum
 
 MODEL = CartDoublePendulum()
 BLUE = np.array(to_rgb("tab:blue")) * 255  # rod 1
@@ -77,7 +80,7 @@ def test_update_returns_the_changed_artists_and_scrolls_with_the_cart():
     ax = fig.add_subplot()
     artist = PendulumArtist(ax, MODEL)
     changed = artist.update(np.array([5.0, 0, 0.1, 0, 0.2, 0]), u=1.0, t=0.0)
-    assert artist.rod1 in changed and artist.arrow in changed
+    assert artist.rods[0] in changed and artist.arrow in changed
     lo, hi = ax.get_xlim()
     assert lo < 5.0 < hi  # the window followed the cart
     fixed = PendulumArtist(fig.add_subplot(), MODEL, track_limit=2.0)
@@ -133,3 +136,32 @@ def test_unknown_animation_format_is_a_config_error(tmp_path):
     states, controls = _swing(4)
     with pytest.raises(ConfigError, match=r"\.gif or \.mp4"):
         write_animation(tmp_path / "a.avi", MODEL, states, controls, 0.05)
+
+
+@pytest.mark.parametrize(
+    "system, links",
+    [
+        (CartPendulum(masses=(0.1, 0.1, 0.1), lengths=(0.4, 0.4, 0.4)), 3),
+        (Acrobot(), 2),
+        (Pendulum(), 1),
+    ],
+)
+def test_every_system_is_drawn_as_its_chain_of_links(system, links):
+    """A chain of ``links`` rods, upright above its base; a cart only under a cart system."""
+    fig = Figure()
+    FigureCanvasAgg(fig)
+    artist = PendulumArtist(fig.add_subplot(), system)
+    assert len(artist.rods) == links and artist.cart.get_visible() == (system.base == "cart")
+    artist.update(np.zeros(system.state_dim), u=1.0, t=0.0)
+    tip = np.asarray(artist.rods[-1].get_data())[:, 1]
+    assert tip[1] == pytest.approx(
+        sum(np.linalg.norm(np.diff(rod_points(system, np.zeros(system.state_dim)), axis=0), axis=1))
+    )
+    image = render_rgb(system, np.zeros(system.state_dim), u=0.5)
+    rows = np.flatnonzero(_mask(image, BLUE).any(axis=1))
+    assert rows.size > 20 and rows.mean() < image.shape[0] / 2  # rod 1 above the base
+
+
+def test_the_acrobots_tip_is_where_its_relative_elbow_angle_puts_it():
+    points = rod_points(Acrobot(), np.array([np.pi / 2, 0.0, -np.pi / 2, 0.0]))
+    assert np.allclose(points, [[0, 0], [1, 0], [1, 1]], atol=1e-12)

@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from swingup.app.drawing import PendulumArtist
+from swingup.app.drawing import PendulumArtist, reach
 from swingup.app.output import atomic_open
 from swingup.errors import ConfigError
 
@@ -66,8 +66,9 @@ def frames(
     """Yield RGB frames (H, W, 3) uint8 of states 0, stride, 2 stride, ... (and the last)."""
     states = np.asarray(states, dtype=float)
     controls = np.asarray(controls, dtype=float).reshape(len(states) - 1, -1)
-    if states.ndim != 2 or states.shape[1] != 6:
-        raise ValueError(f"states must have shape (N+1, 6), got {states.shape}")
+    n = system.state_dim
+    if states.ndim != 2 or states.shape[1] != n:
+        raise ValueError(f"states must have shape (N+1, {n}), got {states.shape}")
     width, height = size
     dpi = 100
     fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
@@ -75,10 +76,10 @@ def frames(
     ax = fig.add_axes((0.02, 0.18, 0.96, 0.72 if title else 0.8))
     if title:
         fig.suptitle(title, fontsize=9, y=0.98)
-    # The largest force (at least 10 N) draws an arrow 0.8 (L1 + L2) long.
+    # The largest force (at least 10 N) draws an arrow 0.8 times the chain long.
     peak = max(10.0, float(np.nanmax(np.abs(controls), initial=0.0)))
-    reach = float(system.L1) + float(system.L2)
-    artist = PendulumArtist(ax, system, _track_limit(states), force_scale=0.8 * reach / peak)
+    scale = 0.8 * reach(system) / peak
+    artist = PendulumArtist(ax, system, _track_limit(states), force_scale=scale)
     indices = list(range(0, len(states), stride))
     if indices[-1] != len(states) - 1:
         indices.append(len(states) - 1)
@@ -101,7 +102,7 @@ def write_animation(
 ) -> Path:
     """Write a GIF or an MP4 (by the suffix of ``path``) of one run; return the path.
 
-    ``states`` (N+1, 6), ``controls`` (N,) or (N, 1), ``dt`` the control step [s].  The
+    ``states`` (N+1, n), ``controls`` (N,) or (N, 1), ``dt`` the control step [s].  The
     file appears complete or not at all (written to a temporary name, then renamed).
     """
     path = check_animation_path(path)

@@ -10,7 +10,8 @@ measures th1 from the downward vertical: its (theta1, theta2) is (th1 - pi, th2)
 
 Parameters (pytree leaves; defaults Gymnasium's Acrobot-v1): masses ``m1``, ``m2`` = 1 kg,
 length of link 1 ``l1`` = 1 m, centres of mass ``lc1``, ``lc2`` = 0.5 m from each link's
-joint, moments of inertia about the centres ``I1``, ``I2`` = 1 kg m^2, ``g`` = 9.8 m/s^2.
+joint, moments of inertia about the centres ``I1``, ``I2`` = 1 kg m^2, ``g`` = 9.8 m/s^2;
+the length of link 2, ``l2`` = 1 m, only places its tip in a drawing (``points``).
 
 Equations of motion
 -------------------
@@ -39,7 +40,7 @@ from swingup.pytree import checked_dataclass
 from swingup.systems.mechanics import check_positive, solve_spd
 from swingup.systems.trig import sincos
 
-PARAMETERS = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2", "g")
+PARAMETERS = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2", "g", "l2")
 
 
 @checked_dataclass
@@ -55,6 +56,7 @@ class Acrobot:
     I1: float = 1.0
     I2: float = 1.0
     g: float = 9.8
+    l2: float = 1.0
     actuated: int = field(default=1, metadata=dict(static=True))
 
     state_dim: ClassVar[int] = 4
@@ -64,12 +66,23 @@ class Acrobot:
     angle_indices: ClassVar[tuple[int, ...]] = (0, 2)
     position_indices: ClassVar[tuple[int, ...]] = (0, 2)
     velocity_indices: ClassVar[tuple[int, ...]] = (1, 3)
+    #: what the chain hangs from (``points``): a fixed pivot at the origin
+    base: ClassVar[str] = "pivot"
 
     def __post_init__(self) -> None:
         if self.actuated not in (0, 1):
             raise ConfigError(f"actuated must be 0 (shoulder) or 1 (elbow), got {self.actuated!r}")
         for name in PARAMETERS:
             check_positive(name, getattr(self, name))
+
+    def points(self, x: jax.Array) -> jax.Array:
+        """The arm as drawn, (3, 2) of (x, y) [m]: the pivot (0, 0), the elbow
+        l1 (sin th1, cos th1) and the tip elbow + l2 (sin(th1 + th2), cos(th1 + th2))."""
+        x = jnp.asarray(x)
+        th1, th12 = x[0], x[0] + x[2]
+        elbow = self.l1 * jnp.stack([jnp.sin(th1), jnp.cos(th1)])
+        tip = elbow + self.l2 * jnp.stack([jnp.sin(th12), jnp.cos(th12)])
+        return jnp.stack([jnp.zeros(2, dtype=elbow.dtype), elbow, tip])
 
     def _mass_matrix(self, c2) -> list:
         m2, l1, lc2 = self.m2, self.l1, self.lc2

@@ -88,6 +88,8 @@ class CartDoublePendulum:
     angle_indices: ClassVar[tuple[int, ...]] = (2, 4)
     position_indices: ClassVar[tuple[int, ...]] = (0, 2, 4)
     velocity_indices: ClassVar[tuple[int, ...]] = (1, 3, 5)
+    #: what the chain hangs from (``points``): a cart that moves along x (state 0)
+    base: ClassVar[str] = "cart"
 
     def __post_init__(self) -> None:
         for name in PHYSICAL_PARAMETERS:
@@ -116,6 +118,15 @@ class CartDoublePendulum:
         if store:
             s1, c1, s2, c2 = stored(s1, c1, s2, c2)
         return (s1, c1), (s2, c2), (s1 * c2 - c1 * s2, c1 * c2 + s1 * s2)
+
+    def points(self, x: jax.Array) -> jax.Array:
+        """The chain as drawn, (3, 2) of (x, y) [m]: the pivot on the cart (p, 0), the joint
+        pivot + L1 (sin th1, cos th1), the tip joint + L2 (sin th2, cos th2)."""
+        x = jnp.asarray(x)
+        p, th1, th2 = x[0], x[2], x[4]
+        joint = jnp.stack([p + self.L1 * jnp.sin(th1), self.L1 * jnp.cos(th1)])
+        tip = joint + jnp.stack([self.L2 * jnp.sin(th2), self.L2 * jnp.cos(th2)])
+        return jnp.stack([jnp.stack([p, jnp.zeros_like(p)]), joint, tip])
 
     def mass_matrix(self, x: jax.Array) -> jax.Array:
         """D(q) of eq. (2), shape (3, 3), symmetric positive definite."""

@@ -40,6 +40,7 @@ unrolled Cholesky factorisation (``mechanics.solve_spd``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -63,7 +64,9 @@ class CartPendulum:
     masses: tuple = (0.1, 0.1)
     lengths: tuple = (0.5, 0.5)
     g: float = 9.81
-    control_dim = 1
+    control_dim: ClassVar[int] = 1
+    #: what the chain hangs from (``points``): a cart that moves along x (state 0)
+    base: ClassVar[str] = "cart"
 
     def __post_init__(self) -> None:
         masses, lengths = tuple(self.masses), tuple(self.lengths)
@@ -108,6 +111,16 @@ class CartPendulum:
     @property
     def velocity_indices(self) -> tuple[int, ...]:
         return tuple(range(1, self.state_dim, 2))
+
+    def points(self, x: jax.Array) -> jax.Array:
+        """The chain as drawn, (N + 1, 2) of (x, y) [m]: the pivot on the cart (p, 0), then
+        each rod's tip, the previous point + L_i (sin th_i, cos th_i)."""
+        x = jnp.asarray(x)
+        points = [jnp.stack([x[0], jnp.zeros_like(x[0])])]
+        for i, L in enumerate(self.lengths):
+            th = x[2 + 2 * i]
+            points.append(points[-1] + L * jnp.stack([jnp.sin(th), jnp.cos(th)]))
+        return jnp.stack(points)
 
     def coefficients(self) -> tuple[list, list, dict]:
         """(a_i, d_ii, b_ij for i < j) of the module docstring."""

@@ -47,10 +47,19 @@ class Pendulum:
     angle_indices: ClassVar[tuple[int, ...]] = (0,)
     position_indices: ClassVar[tuple[int, ...]] = (0,)
     velocity_indices: ClassVar[tuple[int, ...]] = (1,)
+    #: what the rod hangs from (``points``): a fixed pivot at the origin
+    base: ClassVar[str] = "pivot"
 
     def __post_init__(self) -> None:
         for name in ("m", "l", "g"):
             check_positive(name, getattr(self, name))
+
+    def points(self, x: jax.Array) -> jax.Array:
+        """The rod as drawn, (2, 2) of (x, y) [m]: the pivot (0, 0), the tip l (sin th, cos th)."""
+        th = jnp.asarray(x)[0]
+        return jnp.stack(
+            [jnp.zeros(2, dtype=th.dtype), self.l * jnp.stack([jnp.sin(th), jnp.cos(th)])]
+        )
 
     def ode(self, x: jax.Array, u) -> jax.Array:
         """Continuous dynamics x_dot = f(x, u); ``x`` (2,), ``u`` (1,) or scalar -> (2,)."""
