@@ -22,10 +22,14 @@ from conftest import HEAVY_PARAMS, Recorder, random_states  # noqa: E402
 from swingup import CartDoublePendulum, ConfigError, Discretization  # noqa: E402
 from swingup.mujoco import (  # noqa: E402
     MuJoCoPlant,
-    cart_double_pendulum_mjcf,
+    chain_mjcf,
     from_mujoco,
     to_mujoco,
 )
+from swingup.systems.acrobot import Acrobot  # noqa: E402
+from swingup.systems.cart_pendulum import CartPendulum  # noqa: E402
+from swingup.systems.pendubot import Pendubot  # noqa: E402
+from swingup.systems.pendulum import Pendulum  # noqa: E402
 
 CROSS_CHECK_TOLERANCE = 1e-8
 STARTS = np.array(
@@ -44,7 +48,7 @@ def system(request) -> CartDoublePendulum:
 
 
 def test_mjcf_has_uniform_rods_with_explicit_inertia_and_no_contacts(system):
-    model = mujoco.MjModel.from_xml_string(cart_double_pendulum_mjcf(system, 0.002))
+    model = mujoco.MjModel.from_xml_string(chain_mjcf(system, 0.002))
     cart, rod1, rod2 = (model.body(name).id for name in ("cart", "rod1", "rod2"))
     masses = model.body_mass[[cart, rod1, rod2]]
     np.testing.assert_allclose(masses, [system.m0, system.m1, system.m2])
@@ -59,16 +63,16 @@ def test_mjcf_has_uniform_rods_with_explicit_inertia_and_no_contacts(system):
 
 def test_state_conversion_round_trips_and_makes_the_second_hinge_relative(rng):
     x = random_states(rng, 1)[0]
-    qpos, qvel = to_mujoco(x)
+    qpos, qvel = to_mujoco(CartDoublePendulum(), x)
     assert qpos[2] == pytest.approx(x[4] - x[2]) and qvel[2] == pytest.approx(x[5] - x[3])
-    np.testing.assert_allclose(from_mujoco(qpos, qvel), x, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(from_mujoco(CartDoublePendulum(), qpos, qvel), x, rtol=0, atol=1e-15)
 
 
 def test_mujoco_accelerations_equal_the_model_ode(system, rng):
     plant = MuJoCoPlant.from_system(system, dt=0.05, substeps=10)
     for x in random_states(rng, 20):
         u = rng.normal(0.0, 10.0)
-        plant.data.qpos[:], plant.data.qvel[:] = to_mujoco(x)
+        plant.data.qpos[:], plant.data.qvel[:] = to_mujoco(system, x)
         plant.data.ctrl[0] = u
         mujoco.mj_forward(plant.model, plant.data)
         f = np.asarray(system.ode(jnp.asarray(x), u))
@@ -90,6 +94,43 @@ def test_mujoco_and_swingup_trajectories_agree_to_integrator_accuracy(system, in
             a, b = plant.step_numpy(a, u), ours(b, jnp.asarray(u))
             worst = max(worst, float(np.max(np.abs(a - np.asarray(b)))))
     assert worst < CROSS_CHECK_TOLERANCE, f"largest state difference {worst:.2e}"
+
+
+OTHER_SYSTEMS = {
+    "cart-pole": CartPendulum(masses=(0.2,), lengths=(0.6,)),
+    "cart triple pendulum": CartPendulum(masses=(0.1, 0.1, 0.1), lengths=(0.4, 0.4, 0.4)),
+    "acrobot": Acrobot(),
+    "pendubot": Pendubot(),
+    "pendulum": Pendulum(),
+}
+
+
+@pytest.mark.parametrize("name", OTHER_SYSTEMS)
+def test_every_systems_mujoco_plant_agrees_with_its_model(name):
+    """Each system's generated MJCF under 3 s of random inputs, from hanging and from a
+    tumbling state, RK4 at 5 ms on both sides: the states agree to 1e-8."""
+    system = OTHER_SYSTEMS[name]
+    plant = MuJoCoPlant.from_system(system, dt=0.05, substeps=10)
+    assert plant.state_dim == system.state_dim
+    ours = jax.jit(Discretization(system, 0.05, "rk4", 10).step)
+    rng = np.random.default_rng(8)
+    hanging = np.zeros(system.state_dim)
+    hanging[list(system.angle_indices)[:1]] = np.pi
+    tumbling = rng.normal(0.0, 2.0, system.state_dim)
+    worst = 0.0
+    for x0 in (hanging, tumbling):
+        a, b = x0.copy(), jnp.asarray(x0)
+        for u in rng.normal(0.0, 2.0, (60, 1)):
+            a, b = plant.step_numpy(a, u), ours(b, jnp.asarray(u))
+            worst = max(worst, float(np.max(np.abs(a - np.asarray(b)))))
+    assert worst < CROSS_CHECK_TOLERANCE, f"largest state difference {worst:.2e}"
+
+
+@pytest.mark.parametrize("name", OTHER_SYSTEMS)
+def test_state_conversion_round_trips_for_every_system(name):
+    system = OTHER_SYSTEMS[name]
+    x = np.random.default_rng(9).normal(size=system.state_dim)
+    np.testing.assert_allclose(from_mujoco(system, *to_mujoco(system, x)), x, atol=1e-15)
 
 
 def test_plant_step_works_under_jit_and_matches_the_host_step(system):
@@ -129,7 +170,7 @@ def test_gravity_typo_and_inexact_substeps_are_refused(system):
     with pytest.raises(ConfigError, match="gravity_typo"):
         MuJoCoPlant.from_system(CartDoublePendulum(gravity_typo=True))
     with pytest.raises(ConfigError, match="whole multiple"):
-        MuJoCoPlant(cart_double_pendulum_mjcf(system, 0.003), dt=0.05)
+        MuJoCoPlant(chain_mjcf(system, 0.003), dt=0.05)
 
 
 def test_gymnasium_double_pendulum_is_identified_from_its_file():

@@ -9,7 +9,7 @@ against it; ``--plant mujoco-gym`` against Gymnasium's own ``inverted_double_pen
 """
 
 from swingup.mujoco.model import (
-    cart_double_pendulum_mjcf,
+    chain_mjcf,
     from_mujoco,
     gymnasium_mjcf,
     to_mujoco,
@@ -18,7 +18,7 @@ from swingup.mujoco.plant import MuJoCoPlant, mujoco_dynamics
 
 __all__ = [
     "MuJoCoPlant",
-    "cart_double_pendulum_mjcf",
+    "chain_mjcf",
     "from_mujoco",
     "gymnasium_mjcf",
     "mujoco_dynamics",

@@ -1,17 +1,19 @@
-"""MJCF models of the cart double pendulum, and the mapping between state conventions.
+"""MJCF models of swingup's systems, and the mapping between state conventions.
 
-``cart_double_pendulum_mjcf(system, timestep)`` writes the same mechanism as
-``swingup.systems.CartDoublePendulum``: a cart of mass m0 on a slider along x, rod 1 on a
-hinge at the cart, rod 2 on a hinge at the tip of rod 1.  Each rod is a uniform rod of
-mass m_i and length L_i, given by its explicit inertia (no geometry-derived inertia):
-centre of mass at L_i / 2 along the rod, and m_i L_i^2 / 12 about the centre for the two
-axes across the rod.  No contacts, armature or joint limits; gravity g along -z;
-a motor with gear 1 and no control limit applies u newtons to the slider.  Viscous joint
+``chain_mjcf(system, timestep)`` writes the system's mechanism: for a cart system (``base
+== "cart"``: ``CartDoublePendulum``, ``CartPendulum``) a cart of mass m0 on a slider
+along x, for a pivot system (``Acrobot``, ``Pendubot``, ``Pendulum``) a fixed pivot; then
+each of ``system.links()`` on a hinge at the end of the previous one, with its explicit
+inertia (no geometry-derived inertia): mass m_i, centre of mass ``com`` along the link,
+``inertia`` about it for the two axes across the link.  No contacts, armature or joint
+limits; gravity g along -z; a motor with gear 1 and no control limit applies u to the
+slider (newtons) or to the hinge ``system.actuated`` (newton metres).  Viscous joint
 damping is optional (zero by default).
 
-State conventions: MuJoCo's second hinge angle is *relative* to rod 1, swingup's th2 is
-absolute.  Both measure from the upward vertical, positive leaning towards +x (a rotation
-about +y), so
+State conventions: MuJoCo's hinge angles are *relative* to the previous link; swingup's
+cart systems and the pendulum measure absolute angles, the acrobot and the pendubot a
+relative elbow angle (``relative_angles``).  Both measure from the upward vertical,
+positive leaning towards +x (a rotation about +y).  For the cart double pendulum
 
     qpos = [p, th1, th2 - th1],        qvel = [p_dot, th1_dot, th2_dot - th1_dot],
     x    = [qpos0, qvel0, qpos1, qvel1, qpos1 + qpos2, qvel1 + qvel2].
@@ -20,6 +22,7 @@ about +y), so
 from __future__ import annotations
 
 import math
+import re
 from importlib import resources
 
 import numpy as np
@@ -30,14 +33,17 @@ from swingup.errors import ConfigError
 GYMNASIUM_XML = ("gymnasium", "envs/mujoco/assets/inverted_double_pendulum.xml")
 
 
-def cart_double_pendulum_mjcf(
-    system, timestep: float = 0.001, integrator: str = "RK4", damping=(0.0, 0.0, 0.0)
-) -> str:
-    """MJCF text for ``system`` (a ``CartDoublePendulum``); ``timestep`` in seconds.
+def _snake(name: str) -> str:
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
+
+
+def chain_mjcf(system, timestep: float = 0.001, integrator: str = "RK4", damping=None) -> str:
+    """MJCF text for ``system`` (module docstring); ``timestep`` in seconds.
 
     ``integrator`` is MuJoCo's name (``RK4``, ``Euler``: semi-implicit, ...); ``damping``
-    the viscous damping of slider (N s/m), hinge 1 and hinge 2 (N m s/rad, hinge 2 on the
-    rate relative to rod 1), as in ``swingup.plant.serial_chain_damping``.
+    the viscous damping of each joint from the base out (a cart's slider in N s/m, the
+    hinges in N m s/rad on their relative rates, as ``swingup.plant.serial_chain_damping``
+    puts it), zero by default.
     """
     if getattr(system, "gravity_typo", False):
         raise ConfigError(
@@ -46,18 +52,38 @@ def cart_double_pendulum_mjcf(
         )
     if not (math.isfinite(timestep) and timestep > 0):
         raise ConfigError(f"MuJoCo timestep must be a positive number of seconds, got {timestep}")
-    b0, b1, b2 = (float(b) for b in damping)
-    m0, m1, m2, L1, L2, g = (
-        float(getattr(system, name)) for name in ("m0", "m1", "m2", "L1", "L2", "g")
-    )
+    links = system.links()
+    cart = system.base == "cart"
+    joints = len(links) + cart
+    damping = [0.0] * joints if damping is None else [float(b) for b in damping]
+    if len(damping) != joints:
+        raise ConfigError(f"damping needs {joints} values (one per joint), got {len(damping)}")
+    g = float(system.g)
 
-    def rod(m: float, L: float) -> str:
-        across = m * L**2 / 12.0
-        along = 1e-9 * across  # a thin rod; MuJoCo wants every principal inertia > 0
-        inertia = f"{across!r} {across!r} {along!r}"
-        return f'<inertial pos="0 0 {L / 2!r}" mass="{m!r}" diaginertia="{inertia}"/>'
+    def link(i: int, inner: str) -> str:
+        m, L, com, across = (float(v) for v in links[i])
+        along = 1e-9 * across  # a thin link; MuJoCo wants every principal inertia > 0
+        at = "" if i == 0 else f' pos="0 0 {float(links[i - 1].length)!r}"'
+        pad = "  " * (i + 2 + cart)
+        return f"""{pad}<body name="rod{i + 1}"{at}>
+{pad}  <joint name="hinge{i + 1}" type="hinge" axis="0 1 0" damping="{damping[i + cart]!r}"/>
+{pad}  <inertial pos="0 0 {com!r}" mass="{m!r}" diaginertia="{across!r} {across!r} {along!r}"/>
+{pad}  <geom type="capsule" fromto="0 0 0 0 0 {L!r}" size="0.01"/>
+{inner}{pad}</body>
+"""
 
-    return f"""<mujoco model="swingup_cart_double_pendulum">
+    chain = ""
+    for i in reversed(range(len(links))):
+        chain = link(i, chain)
+    if cart:
+        chain = f"""    <body name="cart">
+      <joint name="slider" type="slide" axis="1 0 0" damping="{damping[0]!r}"/>
+      <inertial pos="0 0 0" mass="{float(system.m0)!r}" diaginertia="1e-6 1e-6 1e-6"/>
+      <geom type="box" size="0.1 0.05 0.03"/>
+{chain}    </body>
+"""
+    motor = "slider" if cart else f"hinge{system.actuated + 1}"
+    return f"""<mujoco model="swingup_{_snake(type(system).__name__)}">
   <compiler angle="radian" inertiafromgeom="false"/>
   <option timestep="{timestep!r}" integrator="{integrator}" gravity="0 0 {-g!r}">
     <flag contact="disable"/>
@@ -67,24 +93,9 @@ def cart_double_pendulum_mjcf(
     <geom contype="0" conaffinity="0"/>
   </default>
   <worldbody>
-    <body name="cart">
-      <joint name="slider" type="slide" axis="1 0 0" damping="{b0!r}"/>
-      <inertial pos="0 0 0" mass="{m0!r}" diaginertia="1e-6 1e-6 1e-6"/>
-      <geom type="box" size="0.1 0.05 0.03"/>
-      <body name="rod1">
-        <joint name="hinge1" type="hinge" axis="0 1 0" damping="{b1!r}"/>
-        {rod(m1, L1)}
-        <geom type="capsule" fromto="0 0 0 0 0 {L1!r}" size="0.01"/>
-        <body name="rod2" pos="0 0 {L1!r}">
-          <joint name="hinge2" type="hinge" axis="0 1 0" damping="{b2!r}"/>
-          {rod(m2, L2)}
-          <geom type="capsule" fromto="0 0 0 0 0 {L2!r}" size="0.01"/>
-        </body>
-      </body>
-    </body>
-  </worldbody>
+{chain}  </worldbody>
   <actuator>
-    <motor name="force" joint="slider" gear="1" ctrllimited="false"/>
+    <motor name="{"force" if cart else "torque"}" joint="{motor}" gear="1" ctrllimited="false"/>
   </actuator>
 </mujoco>
 """
@@ -101,13 +112,32 @@ def gymnasium_mjcf() -> str:
         ) from None
 
 
-def to_mujoco(x) -> tuple[np.ndarray, np.ndarray]:
-    """swingup state (6,) -> MuJoCo (qpos, qvel), each (3,), second hinge relative."""
-    p, pd, th1, th1d, th2, th2d = np.asarray(x, dtype=float)
-    return np.array([p, th1, th2 - th1]), np.array([pd, th1d, th2d - th1d])
+def _angles(system) -> slice:
+    """Where the hinge angles sit among a system's positions (after a cart's slider)."""
+    return slice(1 if system.base == "cart" else 0, None)
 
 
-def from_mujoco(qpos, qvel) -> np.ndarray:
-    """MuJoCo (qpos, qvel) -> swingup state (6,) with absolute angles."""
-    qpos, qvel = np.asarray(qpos, dtype=float), np.asarray(qvel, dtype=float)
-    return np.array([qpos[0], qvel[0], qpos[1], qvel[1], qpos[1] + qpos[2], qvel[1] + qvel[2]])
+def to_mujoco(system, x) -> tuple[np.ndarray, np.ndarray]:
+    """swingup state of ``system`` -> MuJoCo (qpos, qvel), the hinges relative."""
+    x = np.asarray(x, dtype=float)
+    q, v = x[list(system.position_indices)], x[list(system.velocity_indices)]
+    if not getattr(system, "relative_angles", False):
+        hinges = _angles(system)
+        q[hinges], v[hinges] = _relative(q[hinges]), _relative(v[hinges])
+    return q, v
+
+
+def from_mujoco(system, qpos, qvel) -> np.ndarray:
+    """MuJoCo (qpos, qvel) -> the swingup state of ``system``."""
+    q, v = np.array(qpos, dtype=float), np.array(qvel, dtype=float)
+    if not getattr(system, "relative_angles", False):
+        hinges = _angles(system)
+        q[hinges], v[hinges] = np.cumsum(q[hinges]), np.cumsum(v[hinges])
+    x = np.empty(system.state_dim)
+    x[list(system.position_indices)], x[list(system.velocity_indices)] = q, v
+    return x
+
+
+def _relative(absolute: np.ndarray) -> np.ndarray:
+    """Each angle less the one before it (the first as it is)."""
+    return np.concatenate([absolute[:1], np.diff(absolute)])

@@ -1,8 +1,8 @@
 """A MuJoCo plant: ``step(x, u) -> x_next`` in swingup's state convention.
 
-``MuJoCoPlant`` holds a compiled ``MjModel`` with one slider and two hinges and one
-actuator on the slider.  ``step`` sets ``qpos, qvel`` from the swingup state (second
-hinge relative, see ``swingup.mujoco.model``), sets ``ctrl = u / gear`` (MuJoCo clamps it
+``MuJoCoPlant`` holds a compiled ``MjModel`` of a system's chain and its one actuator.
+``step`` sets ``qpos, qvel`` from the swingup state (hinges relative, see
+``swingup.mujoco.model``), sets ``ctrl = u / gear`` (MuJoCo clamps it
 to a limited actuator's ``ctrlrange``), calls ``mj_step`` ``substeps`` times and converts
 back.  MuJoCo is not JAX: ``step`` runs on the host through ``jax.pure_callback``, so the
 plant drops into ``swingup.sim.simulate_timed`` (and even ``simulate``) unchanged, one
@@ -12,7 +12,7 @@ function is allowed and never retraces for the same plant.
 Two plants:
 
 - ``MuJoCoPlant.from_system(system, dt, substeps)``: swingup's own mechanism, generated
-  from a ``CartDoublePendulum`` (``cart_double_pendulum_mjcf``).  With MuJoCo's RK4 at
+  from any of its systems with ``links()`` (``chain_mjcf``).  With MuJoCo's RK4 at
   ``dt / substeps`` it integrates the same equations as ``Discretization(system, dt,
   "rk4", substeps)``.
 - ``MuJoCoPlant.gymnasium(dt)``: Gymnasium's ``inverted_double_pendulum.xml`` as shipped
@@ -31,7 +31,8 @@ import jax
 import numpy as np
 
 from swingup.errors import ConfigError
-from swingup.mujoco.model import cart_double_pendulum_mjcf, from_mujoco, gymnasium_mjcf, to_mujoco
+from swingup.mujoco.model import chain_mjcf, from_mujoco, gymnasium_mjcf, to_mujoco
+from swingup.systems import CartDoublePendulum
 
 #: swingup's integrator names -> MuJoCo's (MuJoCo's "Euler" is semi-implicit).
 MUJOCO_INTEGRATORS = {"rk4": "RK4", "semi_implicit_euler": "Euler"}
@@ -48,21 +49,24 @@ def _mujoco():
 
 
 class MuJoCoPlant:
-    """Closed-loop plant backed by MuJoCo's integrator; ``dt`` seconds per ``step``."""
+    """Closed-loop plant backed by MuJoCo's integrator; ``dt`` seconds per ``step``, in the
+    state convention of ``system`` (default: the cart double pendulum's)."""
 
-    state_dim = 6
     control_dim = 1
 
-    def __init__(self, xml: str, dt: float, name: str = "mujoco"):
+    def __init__(self, xml: str, dt: float, name: str = "mujoco", system=None):
         mujoco = _mujoco()
         self._mujoco = mujoco
         self.xml = xml
         self.name = name
+        self.system = CartDoublePendulum() if system is None else system
+        self.state_dim = self.system.state_dim
         self.model = mujoco.MjModel.from_xml_string(xml)
-        if self.model.nq != 3 or self.model.nv != 3 or self.model.nu != 1:
+        joints = len(self.system.position_indices)
+        if self.model.nq != joints or self.model.nv != joints or self.model.nu != 1:
             raise ConfigError(
-                f"a cart double pendulum needs 3 joints and 1 actuator; this model has "
-                f"nq={self.model.nq}, nv={self.model.nv}, nu={self.model.nu}"
+                f"a {type(self.system).__name__} needs {joints} joints and 1 actuator; this "
+                f"model has nq={self.model.nq}, nv={self.model.nv}, nu={self.model.nu}"
             )
         timestep = float(self.model.opt.timestep)
         substeps = round(dt / timestep)
@@ -86,11 +90,11 @@ class MuJoCoPlant:
         dt: float = 0.05,
         substeps: int = 10,
         integrator: str = "rk4",
-        damping=(0.0, 0.0, 0.0),
+        damping=None,
     ) -> MuJoCoPlant:
-        """swingup's mechanism with MuJoCo's ``integrator`` (``rk4`` or
+        """``system``'s mechanism with MuJoCo's ``integrator`` (``rk4`` or
         ``semi_implicit_euler``, MuJoCo's "Euler") at ``dt / substeps``; ``damping`` for
-        slider and hinges as in ``cart_double_pendulum_mjcf``."""
+        each joint as in ``chain_mjcf`` (default none)."""
         if not isinstance(substeps, int) or substeps < 1:
             raise ConfigError(f"substeps must be a positive integer, got {substeps!r}")
         if integrator not in MUJOCO_INTEGRATORS:
@@ -98,10 +102,8 @@ class MuJoCoPlant:
                 f"MuJoCo has no {integrator!r} integrator; use plant.integrator = "
                 f"{' or '.join(repr(k) for k in MUJOCO_INTEGRATORS)}"
             )
-        xml = cart_double_pendulum_mjcf(
-            system, dt / substeps, MUJOCO_INTEGRATORS[integrator], damping
-        )
-        return cls(xml, dt, name="mujoco")
+        xml = chain_mjcf(system, dt / substeps, MUJOCO_INTEGRATORS[integrator], damping)
+        return cls(xml, dt, name="mujoco", system=system)
 
     @classmethod
     def gymnasium(cls, dt: float = 0.05) -> MuJoCoPlant:
@@ -114,8 +116,6 @@ class MuJoCoPlant:
         Rod i's length is the distance from its hinge to the next hinge (rod 1) or to
         twice its centre of mass (rod 2, whose far end has no joint).
         """
-        from swingup.systems import CartDoublePendulum
-
         mass = self.model.body_mass
         body_of = {self.model.jnt_bodyid[j]: j for j in range(self.model.njnt)}
         cart, rod1, rod2 = (int(b) for b in sorted(body_of))
@@ -131,13 +131,13 @@ class MuJoCoPlant:
         )
 
     def step_numpy(self, x, u) -> np.ndarray:
-        """One control interval on the host: ``x`` (6,), ``u`` (1,) newtons -> (6,)."""
+        """One control interval on the host: ``x`` (n,), ``u`` (1,) -> (n,)."""
         data = self.data
-        data.qpos[:], data.qvel[:] = to_mujoco(x)
+        data.qpos[:], data.qvel[:] = to_mujoco(self.system, x)
         data.ctrl[0] = float(np.reshape(u, -1)[0]) / self.gear
         for _ in range(self.substeps):
             self._mujoco.mj_step(self.model, data)
-        return from_mujoco(data.qpos, data.qvel)
+        return from_mujoco(self.system, data.qpos, data.qvel)
 
     def step(self, x: jax.Array, u: jax.Array) -> jax.Array:
         """``step_numpy`` as a JAX host callback (usable under ``jit``; sequential)."""

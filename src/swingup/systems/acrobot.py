@@ -37,7 +37,7 @@ import jax.numpy as jnp
 
 from swingup.errors import ConfigError
 from swingup.pytree import checked_dataclass
-from swingup.systems.mechanics import check_positive, solve_spd
+from swingup.systems.mechanics import Link, check_positive, solve_spd
 from swingup.systems.trig import sincos
 
 PARAMETERS = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2", "g", "l2")
@@ -68,12 +68,18 @@ class Acrobot:
     velocity_indices: ClassVar[tuple[int, ...]] = (1, 3)
     #: what the chain hangs from (``points``): a fixed pivot at the origin
     base: ClassVar[str] = "pivot"
+    #: th2 is measured from link 1 (a hinge's own angle), not from the vertical
+    relative_angles: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         if self.actuated not in (0, 1):
             raise ConfigError(f"actuated must be 0 (shoulder) or 1 (elbow), got {self.actuated!r}")
         for name in PARAMETERS:
             check_positive(name, getattr(self, name))
+
+    def links(self) -> tuple[Link, Link]:
+        """Link 1 (pivot to elbow) and link 2 (elbow to tip)."""
+        return Link(self.m1, self.l1, self.lc1, self.I1), Link(self.m2, self.l2, self.lc2, self.I2)
 
     def points(self, x: jax.Array) -> jax.Array:
         """The arm as drawn, (3, 2) of (x, y) [m]: the pivot (0, 0), the elbow

@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 
 from swingup.pytree import checked_dataclass
-from swingup.systems.mechanics import check_positive
+from swingup.systems.mechanics import Link, check_positive, uniform_rod
 from swingup.systems.storing import stored
 from swingup.systems.trig import sincos
 
@@ -118,6 +118,10 @@ class CartDoublePendulum:
         if store:
             s1, c1, s2, c2 = stored(s1, c1, s2, c2)
         return (s1, c1), (s2, c2), (s1 * c2 - c1 * s2, c1 * c2 + s1 * s2)
+
+    def links(self) -> tuple[Link, Link]:
+        """The two uniform rods, from the cart out."""
+        return uniform_rod(self.m1, self.L1), uniform_rod(self.m2, self.L2)
 
     def points(self, x: jax.Array) -> jax.Array:
         """The chain as drawn, (3, 2) of (x, y) [m]: the pivot on the cart (p, 0), the joint

@@ -47,7 +47,7 @@ import jax.numpy as jnp
 
 from swingup.errors import ConfigError
 from swingup.pytree import checked_dataclass
-from swingup.systems.mechanics import check_positive, solve_spd
+from swingup.systems.mechanics import Link, check_positive, solve_spd, uniform_rod
 from swingup.systems.trig import sincos
 
 
@@ -111,6 +111,10 @@ class CartPendulum:
     @property
     def velocity_indices(self) -> tuple[int, ...]:
         return tuple(range(1, self.state_dim, 2))
+
+    def links(self) -> tuple[Link, ...]:
+        """The N uniform rods, from the cart out."""
+        return tuple(uniform_rod(m, L) for m, L in zip(self.masses, self.lengths, strict=True))
 
     def points(self, x: jax.Array) -> jax.Array:
         """The chain as drawn, (N + 1, 2) of (x, y) [m]: the pivot on the cart (p, 0), then

@@ -1,4 +1,5 @@
-"""Pieces shared by the rigid-body systems: the check of a physical parameter, and the
+"""Pieces shared by the rigid-body systems: the check of a physical parameter, a link's
+mass properties (``Link``, which a system's ``links()`` lists, e.g. for its MJCF), and the
 solve of the equations of motion ``D(q) q_dd = r`` for a small symmetric positive-definite
 mass matrix, written in scalars.
 
@@ -11,11 +12,28 @@ where ``jnp.linalg.solve`` would be a batched LAPACK call per model evaluation.
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 
 from swingup.errors import ConfigError
 from swingup.pytree import concrete
+
+
+class Link(NamedTuple):
+    """One rigid link of a chain, hinged at its start: ``mass`` [kg], ``length`` [m] (to the
+    next hinge, or to the tip), ``com`` [m] (its centre of mass, from its hinge along the
+    link) and ``inertia`` [kg m^2] (about the centre of mass, across the link)."""
+
+    mass: Any
+    length: Any
+    com: Any
+    inertia: Any
+
+
+def uniform_rod(mass, length) -> Link:
+    """A uniform rod: centre of mass at half its length, inertia m L^2 / 12 about it."""
+    return Link(mass, length, length / 2, mass * length**2 / 12)
 
 
 def check_positive(name: str, value) -> None:

@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 
 from swingup.pytree import checked_dataclass
-from swingup.systems.mechanics import check_positive
+from swingup.systems.mechanics import Link, check_positive, uniform_rod
 from swingup.systems.trig import sincos
 
 
@@ -49,10 +49,16 @@ class Pendulum:
     velocity_indices: ClassVar[tuple[int, ...]] = (1,)
     #: what the rod hangs from (``points``): a fixed pivot at the origin
     base: ClassVar[str] = "pivot"
+    #: the joint the torque drives
+    actuated: ClassVar[int] = 0
 
     def __post_init__(self) -> None:
         for name in ("m", "l", "g"):
             check_positive(name, getattr(self, name))
+
+    def links(self) -> tuple[Link]:
+        """The one uniform rod."""
+        return (uniform_rod(self.m, self.l),)
 
     def points(self, x: jax.Array) -> jax.Array:
         """The rod as drawn, (2, 2) of (x, y) [m]: the pivot (0, 0), the tip l (sin th, cos th)."""
