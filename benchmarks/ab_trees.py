@@ -8,10 +8,10 @@ read is the median over rounds of the per-round ratio B / A.  Each worker runs a
 closed loop (`simulate_timed`, 200 steps), then times its compiled step replaying
 steps 100-199 of that loop (`--first 0`: steps 0-99, the swing-up).  A case is a
 `swingup bench` case or PRESET/CONTROLLER.  Run the same tree on both sides first: the
-ratio should be 1.00 (it was 0.95-1.00 in session 9).  Pinned to one core, a change that
+ratio should be 1.00 (0.95-1.00 measured).  Pinned to one core, a change that
 makes XLA's kernels smaller can look faster and be slower on both cores, where XLA:CPU
-splits large kernels between them (session 16: the stored tangents in DDP's batched
-tensor, 0.75 pinned, 1.13 with ``--core ''``); check such a change unpinned too.
+splits large kernels between them (storing the tangents in DDP's batched tensor
+measured 0.75 pinned, 1.13 with ``--core ''``); check such a change unpinned too.
 
     git worktree add /tmp/base HEAD~1
     python benchmarks/ab_trees.py /tmp/base/src src --cases ddp-paper-H10,ilqr-H50
@@ -43,7 +43,7 @@ def worker(core: str, first: int, cases: list[str]) -> None:
 
     try:
         from swingup.control.realtime import compile_step
-    except ImportError:  # a tree from before session 15
+    except ImportError:  # a tree whose realtime module has no compile_step
         from swingup.control.realtime import CompiledStep as compile_step
     from swingup.app import build_controller, build_plant, get_preset
     from swingup.sim import simulate_timed

@@ -282,8 +282,7 @@ def _summary(run: dict, rounds_ms: list[float]) -> dict:
     rounds (``rounds_ms``) of the solver timed in a loop of solves alone (crocoddyl,
     swingup's replay); ``closed_loop_*`` inside swingup's closed loop; the spread and
     iterations are those of the first pass, and ``per_iteration_ms`` is the warm median
-    over the median iterations per solve (before session 7: the median of per-solve
-    ratios)."""
+    over the median iterations per solve (not the median of per-solve ratios)."""
     bare = run.get("replay_times", run["times"])[1:]
     it = run["iterations"][1:]
     out = {

@@ -31,7 +31,7 @@ SMALL = dict(samples=256, horizon=20, episodes=8, ddp_horizon=10, calls=5)
 #: Control interval of the MPPI case: 10 ms, as ``swingup bench``'s H = 50 cases.  At the
 #: paper's 50 ms, 100 steps (5 s) of rollouts under sigma = 80 N noise leave the state
 #: space: every sample's cost was infinite, and the step timed an update that is thrown
-#: away (a review found it, session 19).
+#: away.
 MPPI_DT = 0.01
 
 
