@@ -108,7 +108,7 @@ def simulate_many(
     runs until the slowest episode of the batch has stopped, and 64 episodes of 100 steps
     ran 1.8-2.5x faster one after another than all under ``vmap`` with iLQR (278-364
     against 141-155 episodes/s) and 1.0-1.4x with MPPI K = 100 float32 (743-788 against
-    547-712; ``swingup bench``'s batched rows, benchmarks/RESULTS.md, session 14).
+    547-712; ``swingup bench``'s batched rows).
     A large ``batch_size`` is for wide hardware (a GPU) and fixed-work controllers."""
 
     x0s = jnp.asarray(x0s)
@@ -186,7 +186,7 @@ def simulate_timed(
     ``default`` preset's RK4 x 10 plant with its noise draws) no longer wait behind the
     step's compile.  On the 2-core development machine the first tick came 0.4-0.6 s
     sooner after the step's compile; the step's compile may take longer when the other
-    core is busy (benchmarks/RESULTS.md, session 20).  A controller whose control is not a
+    core is busy.  A controller whose control is not a
     float64 vector of the dynamics' ``control_dim`` has the tick compiled again at its
     first call.
     """

@@ -2,7 +2,7 @@
 vectors, no YNNPACK reductions, and synchronous dispatch.
 
 swingup's solvers are loops of tiny operations: a warm iLQR iteration at H = 10 is about
-340 XLA:CPU kernels (benchmarks/RESULTS.md).  XLA's CPU runtime launches each kernel on
+340 XLA:CPU kernels (profiled with ``jax.profiler``).  XLA's CPU runtime launches each kernel on
 its own, except inside a *small* while loop, which it compiles into one function
 (``SmallWhileLoopHoistingPass``: loops whose bytes accessed are below
 ``xla_cpu_small_while_loop_byte_threshold``, 1024 by default, a size no DDP loop fits).
@@ -11,7 +11,7 @@ so the DDP sweeps, line searches and rollouts run as single kernels.  It also as
 LLVM for 512-bit vectors (``--xla_cpu_prefer_vector_width=512``; XLA's default is 256):
 on a CPU with AVX-512 the batched model step of MPPI then takes 16 float32 samples per
 instruction (MPPI K = 100 float32 0.046 -> 0.039 ms, K = 4096 3.9 -> 3.6 ms per step on
-the development CPU, benchmarks/RESULTS.md); elsewhere LLVM keeps the widest legal width.
+the development CPU); elsewhere LLVM keeps the widest legal width.
 And it keeps reductions out of YNNPACK (``--xla_cpu_experimental_ynn_fusion_type=
 -LIBRARY_FUSION_TYPE_REDUCE``): XLA:CPU hands batched reductions (a ``vmap``-ed MPPI's
 minimum and sums over the samples, sums in a ``vmap``-ed iLQR's backward pass) to
@@ -19,7 +19,7 @@ YNNPACK as library calls, and a loop with a library call is no longer one kernel
 of its operations is launched on its own through the thread pool.  Episodes batched
 under ``vmap`` ran 2-3x faster without them (64 episodes of 100 steps, the trees before
 and after in alternating processes: MPPI K = 100 float32 167-202 -> 547-558 episodes/s,
-iLQR 64-69 -> 148-155; benchmarks/RESULTS.md, session 14).  The option is experimental
+iLQR 64-69 -> 148-155).  The option is experimental
 XLA; XLA aborts the process on an unknown flag, and ``tests/test_xla_flags.py`` (a
 subprocess that compiles with these flags) is what would catch a jaxlib without it.
 

@@ -38,7 +38,7 @@ costs from 272 k to 2.2 M), so ``plan`` is a small multi-start:
 Measured on the ``bogdanov`` preset from hanging with N = 80 (2-core CPU): zeros and all
 three random guesses reach J = 272 313.65297 in 240-262 iLQR iterations (6e-10 above the
 IPOPT optimum 272 313.6528); the MPC seed with the preset's horizon 10 ends at 600 913
-(600 489 before session 5: its batched rollouts now round differently, see ``systems.trig``).
+(its batched rollouts round as ``systems.trig``'s polynomials do).
 The DDP polish reaches 272 313.652808 (the IPOPT optimum) in 2 iterations but costs a
 second compilation (~15 s), hence off by default.
 

@@ -27,11 +27,11 @@ preset: RK4, 2 substeps, H = 40):
 The lanes also give the substep's value (the primal values their JVPs carry anyway), and
 the next substep starts from it: evaluating the substep apart as well compiled eight more
 kernels (its four model evaluations, batched); without them the ``default`` DDP step
-compiles in 2.9-3.1 instead of 3.7-4.2 s (session 18; the step's time unchanged).
+compiles in 2.9-3.1 instead of 3.7-4.2 s (the step's time unchanged).
 
 The ``default`` preset's DDP step: 315 -> 218 kernels, tracing 1.45 -> 1.15 s, XLA's
 compile unchanged (fewer but larger kernels), and 0.72-0.74x the time per warm step
-pinned to one core, 0.85x on both (benchmarks/RESULTS.md, session 16).  The numbers are
+pinned to one core, 0.85x on both (the development CPU).  The numbers are
 ``jacfwd``'s up to rounding (``tests/test_derivatives.py``).
 """
 

@@ -6,8 +6,8 @@ words, with the key injected every 4 rounds.  On the CPU, JAX lowers the hash as
 of 5 steps (to keep compile times down): every step reads and writes the whole draw, and
 the rotations are loop data.  Written out, XLA fuses hash, uniform and erfinv into one
 vectorised loop without temporaries.  On the development CPU a draw of 204 800 float32
-numbers took ~2.9 ns per number against 8-9 ns with ``jax.random.normal`` (session 7,
-with ``lax.erf_inv``; benchmarks/RESULTS.md).  ``threefry2x32`` gives the same words as
+numbers took ~2.9 ns per number against 8-9 ns with ``jax.random.normal`` (both with
+``lax.erf_inv``).  ``threefry2x32`` gives the same words as
 ``jax.extend.random.threefry_2x32`` (a test checks it); only the lowering differs.
 
 ``standard_normal`` keys the hash with two words (``key_words``, drawn from any JAX key)
@@ -15,7 +15,7 @@ and hashes the counters (index, 0); ``normal_at`` takes the counters themselves.
 from uniform to normal is ``jax.random.normal``'s, sqrt(2) erfinv(u) with u uniform on
 (-1, 1), with erfinv from ``swingup.solvers.erf_inv`` (``lax.erf_inv``'s polynomials
 without XLA:CPU's slow ``log1p``: 204 800 float32 numbers in 0.29 instead of 0.44 ms
-over both cores in session 13, 1.4 instead of 2.1 ns per number).
+over both cores, 1.4 instead of 2.1 ns per number).
 """
 
 import math

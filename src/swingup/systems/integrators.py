@@ -17,9 +17,9 @@ of 4.1-4.3 s and its DDP step in 3.5-4.2 instead of 5.3-6.4 s.  The price is in 
 steps: a loop is one kernel on one core and a few of XLA's optimisations stop at its
 boundary.  iLQR's Jacobians with two substeps took 1.23x as long (1.01x with one), its
 step 1.14x pinned to one core; DDP's step 0.91x pinned but 1.14-1.3x on both cores, where
-XLA had split the straight-line tensor code between them (benchmarks/RESULTS.md,
-session 17).  Primal steps (rollouts, MPPI, the plant) are unchanged: a loop there made
-iLQR's step 1.2x as long.  The values are the formula's up to rounding.
+XLA had split the straight-line tensor code between them (the development CPU).  Primal
+steps (rollouts, MPPI, the plant) are unchanged: a loop there made iLQR's step 1.2x as
+long.  The values are the formula's up to rounding.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ def derivative(system, x, u):
     each re-evaluated the sines, cosines and the 3x3 solve.  The barrier makes XLA store
     the derivative first.  The values are unchanged up to rounding (XLA may contract
     multiply-adds differently around the barrier); the model step under ``vmap`` took
-    12.0 -> 6.6 ns per sample in float32 on the development CPU (benchmarks/RESULTS.md).
+    12.0 -> 6.6 ns per sample in float32 on the development CPU.
     Differentiation and ``vmap`` keep the barrier.
     """
     return jax.lax.optimization_barrier(system.ode(x, u))

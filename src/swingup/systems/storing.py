@@ -14,13 +14,13 @@ context in which ``ddp.linearize`` takes the model's Jacobians at all knots at o
 (iLQR): the primal values as above, and their tangents behind a barrier too.  There the
 iLQR step took 0.64x the time for the `default` preset and 0.82-0.94x for `paper`
 (pinned to one core; unpinned 0.64-0.76x and 0.86x), for 10-20 % longer compiles
-(benchmarks/RESULTS.md, session 16).  Elsewhere nothing is stored under differentiation.
+(the development CPU).  Elsewhere nothing is stored under differentiation.
 Full DDP's batched tensor (``swingup.solvers.derivatives``) ran 0.65-0.76x as long with
 it pinned to one core, but 1.12-1.13x as long on both cores, where XLA splits its larger
 kernels between them; the in-sweep Hessian (forward over reverse at one knot) took 1.8x
 as long with the tangents behind a barrier; and storing the primal values alone, or the
-tangents alone, made the batched derivatives slower (session 16; the primal values alone
-1.3-1.9x in session 12).
+tangents alone, made the batched derivatives slower (the primal values alone
+1.3-1.9x).
 
 The values are unchanged up to rounding (multiply-adds contracted differently).
 """
