@@ -9,7 +9,14 @@ import numpy as np
 import pytest
 
 from swingup import ConfigError
-from swingup.metrics import episode_metrics, goal_error, ran_away, steps_to_goal
+from swingup.metrics import (
+    at_goal,
+    episode_metrics,
+    episode_outcome,
+    goal_error,
+    ran_away,
+    steps_to_goal,
+)
 
 
 def episode(th1_errors, cart=0.0) -> np.ndarray:
@@ -69,3 +76,45 @@ def test_ran_away_flags_non_finite_states_or_controls_per_run():
 def test_goal_error_refuses_states_of_another_system():
     with pytest.raises(ConfigError, match="6 states of the cart double pendulum"):
         goal_error(np.zeros(4))
+
+
+@pytest.mark.parametrize(
+    "errors, impulse_step, cart, cause, strict",
+    [
+        ([1.0, 0.5, 0.1, 0.05, 0.01], -1, 0.0, "success", True),
+        ([1.0, 0.1, 0.3, 0.05, 0.01], -1, 0.0, "success", False),  # overshoot, then held
+        ([0.1, 0.3, 0.5, 0.05, 0.01], -1, 0.0, "success", False),  # started inside, fell out
+        ([1.0, 0.5, 0.1, 0.3, 0.01], -1, 0.0, "not_held", False),  # held 1 step < 2
+        ([1.0, 0.1, 0.1, 0.1, 0.3], -1, 0.0, "not_held", False),  # left at the end
+        ([1.0, 0.5, 0.4, 0.3, 0.3], -1, 0.0, "never_reached", False),
+        ([1.0, 0.5, 0.1, 0.05, 0.01], -1, 0.2, "cart_off", False),
+        ([1.0, 0.1, 0.9, 0.1, 0.1], 1, 0.0, "success", True),  # knocked out, recovered
+        ([1.0, 0.1, 0.9, 0.5, 0.5], 1, 0.0, "never_reached", False),  # not recovered
+        ([1.0, 0.5, 0.1, 0.1, 0.1], 1, 0.0, "down_at_impulse", False),
+    ],
+)
+def test_episode_outcome_causes(errors, impulse_step, cart, cause, strict):
+    states = np.zeros((len(errors), 6))
+    states[-1, 0] = cart
+    criteria = dict(hold_steps=2, cart_tolerance=0.1, impulse_step=impulse_step)
+    out = episode_outcome(np.array(errors), states, **criteria)
+    assert (out["cause"], out["held_from_first_entry"]) == (cause, strict)
+    states[2, 3] = np.nan
+    assert episode_outcome(np.array(errors), states, **criteria)["cause"] == "nonfinite"
+
+
+def test_at_goal_is_strictly_below_the_threshold_with_the_cart_within_its_tolerance():
+    np.testing.assert_array_equal(at_goal(np.array([0.1, 0.2, np.nan, np.inf])), [1, 0, 0, 0])
+    assert at_goal(0.1, 0.05, cart_tolerance=0.1) and not at_goal(0.1, -0.1, cart_tolerance=0.1)
+    assert not at_goal(0.1, np.nan, cart_tolerance=np.inf) and at_goal(0.3, threshold=0.4)
+
+
+def test_staying_at_the_goal_is_the_outcome_held_from_the_first_entry():
+    """episode_metrics' stayed_at_goal is episode_outcome's held_from_first_entry with its
+    default criteria (hold 1 step, any cart position)."""
+    for errors in ([1.0, 0.5, 0.1, 0.05], [1.0, 0.1, 0.3, 0.1], [0.1, 0.1], [1.0, 0.5]):
+        states = episode(errors, cart=3.0)
+        outcome = episode_outcome(np.asarray(goal_error(states)), states)
+        metrics = episode_metrics(states, np.zeros((len(errors) - 1, 1)), 0.05)
+        assert metrics["stayed_at_goal"] == outcome["held_from_first_entry"]
+        assert metrics["steps_to_goal"] == outcome["steps_to_goal"]

@@ -17,7 +17,6 @@ from swingup.app.config import apply_overrides
 from swingup.app.sweep import (
     SweepSpec,
     draw_episode,
-    episode_outcome,
     plan_chunks,
     run_sweep,
     wilson_interval,
@@ -58,30 +57,6 @@ def test_episode_draws_are_in_range_and_common_to_all_cells():
     assert np.all(np.abs(x[:, 0]) <= 0.5) and np.all(x[:, 1] == 0.0)
     assert np.ptp(x[:, 2]) > 6.0  # the whole circle
     np.testing.assert_array_equal(draw_episode(spec, 7)[0], draw_episode(_spec(), 7)[0])
-
-
-@pytest.mark.parametrize(
-    "errors, impulse_step, cart, cause, strict",
-    [
-        ([1.0, 0.5, 0.1, 0.05, 0.01], -1, 0.0, "success", True),
-        ([1.0, 0.1, 0.3, 0.05, 0.01], -1, 0.0, "success", False),  # overshoot, then held
-        ([0.1, 0.3, 0.5, 0.05, 0.01], -1, 0.0, "success", False),  # started inside, fell out
-        ([1.0, 0.5, 0.1, 0.3, 0.01], -1, 0.0, "not_held", False),  # held 1 step < 2
-        ([1.0, 0.1, 0.1, 0.1, 0.3], -1, 0.0, "not_held", False),  # left at the end
-        ([1.0, 0.5, 0.4, 0.3, 0.3], -1, 0.0, "never_reached", False),
-        ([1.0, 0.5, 0.1, 0.05, 0.01], -1, 0.2, "cart_off", False),
-        ([1.0, 0.1, 0.9, 0.1, 0.1], 1, 0.0, "success", True),  # knocked out, recovered
-        ([1.0, 0.1, 0.9, 0.5, 0.5], 1, 0.0, "never_reached", False),  # not recovered
-        ([1.0, 0.5, 0.1, 0.1, 0.1], 1, 0.0, "down_at_impulse", False),
-    ],
-)
-def test_episode_outcome_causes(errors, impulse_step, cart, cause, strict):
-    states = np.zeros((len(errors), 6))
-    states[-1, 0] = cart
-    out = episode_outcome(np.array(errors), states, impulse_step, 0.1, hold_steps=2)
-    assert (out["cause"], out["held_from_first_entry"]) == (cause, strict)
-    states[2, 3] = np.nan
-    assert episode_outcome(np.array(errors), states, impulse_step, 0.1, 2)["cause"] == "nonfinite"
 
 
 def test_sweep_writes_rows_summary_plots_and_resumes(tmp_path):

@@ -9,8 +9,7 @@ import pytest
 
 from swingup.app import build_controller, build_plant, get_preset
 from swingup.app.config import apply_overrides
-from swingup.app.sweep import episode_outcome
-from swingup.metrics import episode_metrics, goal_error
+from swingup.metrics import episode_metrics, episode_outcome, goal_error
 from swingup.sim import simulate, simulate_timed
 
 PAPER_STATES = jnp.array([[0, 0, np.deg2rad(d), 0, np.deg2rad(d), 0] for d in (45, 90, 180)])
@@ -94,7 +93,8 @@ def test_default_preset_swings_up_from_random_states(controller):
     results, tr = run_batch("default", x0s, controller=controller)
     states = np.asarray(tr.states)
     errors = np.asarray(goal_error(states))
-    ok = [episode_outcome(errors[i], states[i], -1, 0.05, 40)["success"] for i in range(n)]
+    criteria = dict(cart_tolerance=0.05, hold_steps=40)
+    ok = [episode_outcome(errors[i], states[i], **criteria)["success"] for i in range(n)]
     assert sum(ok) >= n - 1, results
     assert float(jnp.max(jnp.abs(tr.controls))) <= 30.0 + 1e-9
 

@@ -16,16 +16,24 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator, MultipleLocator, NullFormatter
 
 from swingup.metrics import GOAL_THRESHOLD, ran_away
+from swingup.systems.cart_double_pendulum import CartDoublePendulum
 
-#: (label, unit, is an angle) of each state, in the order of paper eq. (1).
-STATE_LABELS = (
-    ("cart position $p$", "m", False),
-    ("cart velocity $\\dot p$", "m/s", False),
-    ("rod 1 angle $\\theta_1$", "deg", True),
-    ("rod 1 rate $\\dot\\theta_1$", "deg/s", True),
-    ("rod 2 angle $\\theta_2$", "deg", True),
-    ("rod 2 rate $\\dot\\theta_2$", "deg/s", True),
+_AXIS_LABELS = (
+    "cart position $p$",
+    "cart velocity $\\dot p$",
+    "rod 1 angle $\\theta_1$",
+    "rod 1 rate $\\dot\\theta_1$",
+    "rod 2 angle $\\theta_2$",
+    "rod 2 rate $\\dot\\theta_2$",
 )
+#: (label, unit, is an angle) of each state, in the order of ``CartDoublePendulum.state_names``
+#: (paper eq. 1): the system's units, angles and their rates in degrees.
+STATE_LABELS = tuple(
+    (label, unit.replace("rad", "deg"), unit.startswith("rad"))
+    for label, unit in zip(_AXIS_LABELS, CartDoublePendulum.state_units, strict=True)
+)
+#: Indices of the rod angles in the state.
+ANGLES = CartDoublePendulum.angle_indices
 
 _STATE_COLOR = "tab:blue"
 _CONTROL_COLOR = "tab:orange"
@@ -76,7 +84,7 @@ def plot_states(
         ax.plot(t, values, color=_STATE_COLOR, lw=1.5)
         ax.set_ylabel(f"{label} [{unit}]")
         uprights = [0.0]
-        if angle and i in (2, 4) and np.isfinite(values).any():
+        if angle and i in ANGLES and np.isfinite(values).any():
             # Upright is every multiple of 360 deg: mark those the trajectory spans.
             lo, hi = np.nanmin(values), np.nanmax(values)
             if hi - lo <= 8 * 360:  # the multiples of 360 within 90 deg of the curve
@@ -212,7 +220,7 @@ def plot_comparison(
     for i, (label, unit, _) in enumerate(STATE_LABELS):
         ax = axes.flat[i]
         ax.set_ylabel(f"{label} [{unit}]")
-        if i in (2, 4):
+        if i in ANGLES:
             lo, hi = ax.get_ylim()
             levels = 360.0 * np.arange(np.ceil(lo / 360.0), np.floor(hi / 360.0) + 1)
             for level in levels if len(levels) <= MAX_UPRIGHT_LINES else ():
@@ -258,7 +266,7 @@ def whole_turns_to_final(states: np.ndarray) -> np.ndarray:
     its final angles lie in [-pi, pi): every run that ends upright ends at 0, and the
     curves stay continuous (no wrapping jumps)."""
     states = np.array(states, dtype=float)
-    for i in (2, 4):
+    for i in ANGLES:
         final = states[..., -1:, i]
         turns = np.where(np.isfinite(final), np.round(final / (2 * np.pi)), 0.0)
         states[..., i] -= 2 * np.pi * turns

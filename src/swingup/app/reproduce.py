@@ -57,17 +57,17 @@ from swingup.app.build import (
     build_problem,
     ddp_settings,
 )
-from swingup.app.config import Config, apply_overrides, validate
+from swingup.app.config import CONTROLLERS, Config, apply_overrides, validate
 from swingup.app.output import atomic_open, prepare_output_dir, write_figure, write_json, write_npz
 from swingup.errors import ConfigError
 from swingup.metrics import GOAL_THRESHOLD, episode_metrics, goal_error, ran_away
 from swingup.sim import simulate, simulate_timed
 from swingup.solvers import ddp
 from swingup.status import Status
+from swingup.systems.cart_double_pendulum import CartDoublePendulum
 
 #: The initial states of paper eq. (14): (name, both rod angles in degrees).
 PAPER_STATES = (("upper_right", 45.0), ("horizontal", 90.0), ("downward", 180.0))
-CONTROLLERS = ("ddp", "ilqr", "mppi")
 LABELS = {"ddp": "DDP", "ilqr": "iLQR", "mppi": "MPPI"}
 #: Table I of the paper [s per MPC step]: (mean over the first 5 steps, mean over all).
 #: The authors' "DDP" code ran iLQR, so their DDP row is the reference for both.
@@ -318,7 +318,8 @@ def run_metrics(raw: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
             m[k][idx] = v
     m["reached"], m["stayed"] = m["reached"].astype(bool), m["stayed"].astype(bool)
     m["tv_u"] = _total_variation(controls[..., 0])
-    m["tv_angles"] = np.degrees(_total_variation(states[..., [2, 4]], axis=-2).sum(-1))
+    angles = states[..., list(CartDoublePendulum.angle_indices)]
+    m["tv_angles"] = np.degrees(_total_variation(angles, axis=-2).sum(-1))
     m["goal_error"] = np.asarray(goal_error(states))
     m["ran_away"] = ran_away(states, controls)
     for key in ("final_error", "effort", "final_p", "tv_u", "tv_angles"):
@@ -437,7 +438,8 @@ def verdicts(raw: Mapping[str, np.ndarray], m: Mapping[str, np.ndarray] | None =
         )
         out.append(
             (
-                "DDP needs fewer steps to the goal than MPPI (paper: 24.2 vs 40.3)",
+                "DDP needs fewer steps to the goal than MPPI "
+                f"(paper: {PAPER_STEPS['ddp']:g} vs {PAPER_STEPS['mppi']:g})",
                 _compare(pairs),
                 f"median steps to goal error < {float(raw['threshold']):g}, "
                 f"a run that never gets there counted as infinite: {evidence}",
@@ -481,7 +483,8 @@ def verdicts(raw: Mapping[str, np.ndarray], m: Mapping[str, np.ndarray] | None =
         ddp5, mppi_all = t["DDP"]["first5_mean_s"], t["MPPI"]["all_mean_s"]
         out.append(
             (
-                "MPPI is faster per step than DDP's first steps (paper: 0.8 s vs 7.5 s)",
+                "MPPI is faster per step than DDP's first steps "
+                f"(paper: {PAPER_TIMES['mppi'][1]:g} s vs {PAPER_TIMES['ddp'][0]:g} s)",
                 "holds" if mppi_all < ddp5 else "does not hold",
                 f"MPPI {1e3 * mppi_all:.3g} ms per step (all steps) vs DDP {1e3 * ddp5:.3g} ms "
                 f"(first 5 steps), DDP over all steps {1e3 * t['DDP']['all_mean_s']:.3g} ms; "

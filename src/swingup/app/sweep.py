@@ -20,17 +20,13 @@ interrupted resumes by skipping chunks whose file exists.  When all chunks are t
 ``episodes.csv`` (one row per episode), ``summary.json``/``summary.md`` and the plots are
 written -- ``summary.json`` last, so its presence marks a complete sweep.
 
-Success of an episode: the goal error (``swingup.metrics``) is below 0.2 from some step
-on to the end -- reached and held -- for at least the last ``hold_steps`` steps (40 = 2 s
-at the presets' 50 ms), and the final cart position is within ``cart_tolerance`` (0.1 m).
-With an impulse, the episode must be up (error < 0.2) at the impulse step and then reach
-and hold the goal again after it ("recovered").  Failure causes: ``nonfinite`` (the plant
-state became NaN/inf), ``down_at_impulse``, ``never_reached``, ``not_held`` (reached, but
-not held over the last ``hold_steps``), ``cart_off``.  Success rates come with Wilson 95 %
-score intervals.  The summary also counts the stricter "held from the first entry": a
-success whose error never rose above 0.2 again after it first dropped below, which
-counts as failures an overshoot after the first pass through the goal and a start inside
-the goal region that falls out of it before it is caught.
+Success of an episode is ``swingup.metrics.episode_outcome`` with the spec's criteria:
+the goal error reached and held for at least the last ``hold_steps`` steps (40 = 2 s at
+the presets' 50 ms), the final cart position within ``cart_tolerance`` (0.1 m), and with
+an impulse, up at the impulse step and recovered after it.  Success rates come with
+Wilson 95 % score intervals.  The summary also counts the stricter "held from the first
+entry" and the weaker "ended at the goal" (``swingup.metrics.at_goal`` of the final state
+with the cart tolerance).
 
 Under ``vmap`` each DDP step's iteration loop runs until the slowest episode of the batch
 has stopped (the iteration cap bounds it); ``batch_size = 1`` loses nothing to this (each
@@ -56,8 +52,9 @@ import numpy as np
 
 from swingup.app.config import Config, apply_overrides, jsonable, validate
 from swingup.errors import ConfigError
-from swingup.metrics import GOAL_THRESHOLD
+from swingup.metrics import CAUSES, at_goal, control_metrics, episode_outcome, goal_error
 from swingup.status import Status
+from swingup.systems.cart_double_pendulum import CartDoublePendulum
 
 #: Dedicated factors and the config keys each one sets (a value applies to all of them).
 FACTOR_KEYS = {
@@ -67,8 +64,6 @@ FACTOR_KEYS = {
     "u_max": ("u_max", "plant.u_max"),
     "force_noise": ("plant.force_noise",),
 }
-CAUSES = ("success", "nonfinite", "down_at_impulse", "never_reached", "not_held", "cart_off")
-STATE_NAMES = ("p", "p_dot", "th1", "th1_dot", "th2", "th2_dot")
 SCALE_NAMES = ("m0", "m1", "m2", "L1", "L2")
 SUMMARY_FILE = "summary.json"
 
@@ -214,9 +209,8 @@ def run_chunk(task: ChunkTask) -> Path:
 
 
 def episode_rows(config: Config, spec: SweepSpec, task: ChunkTask, x0s, scales, out) -> list[dict]:
-    """One row per episode of a chunk: inputs, metrics, solver statistics, cause."""
-    from swingup.metrics import goal_error
-
+    """One row per episode of a chunk: inputs, metrics, solver statistics, cause.
+    ``x0s`` (E, 6), ``scales`` (E, 5), ``out`` the ``ClosedLoop`` of the E episodes."""
     states = np.asarray(out.states)
     controls = np.asarray(out.controls)
     status = np.asarray(out.info.status)
@@ -225,18 +219,24 @@ def episode_rows(config: Config, spec: SweepSpec, task: ChunkTask, x0s, scales, 
     errors = np.asarray(goal_error(states, np.asarray(config.cost.target)))
     impulse = config.plant.impulse != 0.0
     k_imp = config.plant.impulse_step if impulse else -1
+    names = CartDoublePendulum.state_names
     rows = []
     for j, index in enumerate(range(task.start, task.stop)):
-        m = episode_outcome(errors[j], states[j], k_imp, spec.cart_tolerance, spec.hold_steps)
+        m = episode_outcome(
+            errors[j],
+            states[j],
+            hold_steps=spec.hold_steps,
+            cart_tolerance=spec.cart_tolerance,
+            impulse_step=k_imp,
+        )
         u = controls[j]
         row = {"cell": task.cell_index, "episode": index}
         row.update({name: task.cell[name] for name in task.cell})
-        row.update({f"x0_{n}": float(v) for n, v in zip(STATE_NAMES, x0s[j], strict=True)})
+        row.update({f"x0_{n}": float(v) for n, v in zip(names, x0s[j], strict=True)})
         row.update({f"scale_{n}": float(v) for n, v in zip(SCALE_NAMES, scales[j], strict=True)})
         row.update(m)
+        row.update(control_metrics(u, config.dt))
         row.update(
-            control_effort=float(np.sum(u**2) * config.dt),
-            max_abs_u=float(np.max(np.abs(u))) if u.size else 0.0,
             u_max=float(config.u_max),
             nan_controls=int(np.sum(~np.isfinite(u))),
             fallback_steps=int(np.sum(fallback[j])),
@@ -248,48 +248,6 @@ def episode_rows(config: Config, spec: SweepSpec, task: ChunkTask, x0s, scales, 
         )
         rows.append(row)
     return rows
-
-
-def episode_outcome(
-    errors: np.ndarray, states: np.ndarray, impulse_step: int, cart_tol: float, hold_steps: int
-):
-    """Success and failure cause of one episode (see the module docstring)."""
-    finite = bool(np.all(np.isfinite(states)))
-    below = errors < GOAL_THRESHOLD
-    up_at_impulse = bool(below[impulse_step]) if impulse_step >= 0 else None
-    settle = below[impulse_step + 1 :] if impulse_step >= 0 else below
-    hits = np.flatnonzero(settle)
-    reached = hits.size > 0
-    misses = np.flatnonzero(~settle)
-    entry = int(misses[-1]) + 1 if misses.size else 0  # where the final stay below began
-    held = bool(reached and settle[-1] and settle.size - entry >= hold_steps)
-    strict = bool(held and entry <= hits[0])
-    final_cart = float(states[-1, 0])
-    cart_ok = bool(np.isfinite(final_cart) and abs(final_cart) < cart_tol)
-    if not finite:
-        cause = "nonfinite"
-    elif up_at_impulse is False:
-        cause = "down_at_impulse"
-    elif not reached:
-        cause = "never_reached"
-    elif not held:
-        cause = "not_held"
-    elif not cart_ok:
-        cause = "cart_off"
-    else:
-        cause = "success"
-    first = np.flatnonzero(below)
-    return {
-        "success": cause == "success",
-        "cause": cause,
-        "held_from_first_entry": cause == "success" and strict,
-        "steps_to_goal": int(first[0]) if first.size else None,
-        "steps_to_hold": entry + impulse_step + 1 if held else None,
-        "steps_to_recover": entry + 1 if impulse_step >= 0 and held else None,
-        "up_at_impulse": up_at_impulse,
-        "final_goal_error": float(errors[-1]),
-        "final_cart_position": final_cart,
-    }
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
@@ -553,10 +511,11 @@ def summarize(spec: SweepSpec, rows: list[dict[str, str]]) -> dict[str, Any]:
 
 
 def _ended_at_goal(row: dict[str, str], cart_tolerance: float) -> bool:
-    """The weaker outcome: the final state is at the goal (error < 0.2, cart within
-    tolerance), whether or not the error left the goal region after first reaching it."""
+    """The weaker outcome: the row's final state is at the goal, the cart within
+    ``cart_tolerance``, whether or not the error left the goal region after first
+    reaching it."""
     error, cart = float(row["final_goal_error"]), float(row["final_cart_position"])
-    return error < GOAL_THRESHOLD and abs(cart) < cart_tolerance
+    return bool(at_goal(error, cart, cart_tolerance=cart_tolerance))
 
 
 def _quantiles(values: list[float]) -> dict[str, float] | None:

@@ -6,9 +6,10 @@ compiled once; MuJoCo is not needed.
 
 - **Action**: the force on the cart, ``Box(-u_max, u_max, (1,))`` in newtons (``u_max`` of
   the preset, 30 N for ``default``); actions outside the box are clipped.
-- **Observation**: the state ``[p, p_dot, th1, th1_dot, th2, th2_dot]`` (m, m/s, rad,
-  rad/s; absolute angles from upright, hanging = pi, not wrapped: they grow as a rod
-  turns over, like the model's).  With ``sincos=True`` it is the 8 features
+- **Observation**: the state ``[p, p_dot, th1, th1_dot, th2, th2_dot]``
+  (``CartDoublePendulum.state_names``; m, m/s, rad, rad/s; absolute angles from upright,
+  hanging = pi, not wrapped: they grow as a rod turns over, like the model's).  With
+  ``sincos=True`` it is the 8 features
   ``[p, p_dot, sin th1, cos th1, th1_dot, sin th2, cos th2, th2_dot]``.  The state itself
   is always in ``info["state"]``.
 - **Reward** of the step ``x_k -> x_{k+1}`` under force ``u_k``: the paper's goal error and
@@ -25,7 +26,8 @@ compiled once; MuJoCo is not needed.
   uniform in [-pi, pi], rates in +-2 rad/s, cart in +-0.5 m, velocity 0).
 - ``render_mode="rgb_array"`` returns an (360, 480, 3) uint8 frame drawn by
   ``swingup.app.drawing.render_rgb``; ``"human"`` shows the same drawing in a matplotlib window.
-- ``info``: ``state``, ``goal_error`` (of the new state), ``at_goal`` (goal error < 0.2),
+- ``info``: ``state``, ``goal_error`` (of the new state), ``at_goal`` (goal error < 0.2,
+  ``swingup.metrics.at_goal``),
   ``force`` (the force applied, after clipping) and ``time`` (s).
 """
 
@@ -44,7 +46,7 @@ from swingup.app.build import build_model, build_plant
 from swingup.app.config import Config, validate
 from swingup.app.presets import get_preset
 from swingup.errors import ConfigError
-from swingup.metrics import GOAL_THRESHOLD, goal_error
+from swingup.metrics import at_goal, goal_error
 
 INITS = ("hanging", "random")
 #: Plant settings that need a random stream per episode, which the environment does not model.
@@ -207,7 +209,7 @@ class CartDoublePendulumEnv(gym.Env):
         return {
             "state": self.state.copy(),
             "goal_error": error,
-            "at_goal": bool(error < GOAL_THRESHOLD),
+            "at_goal": bool(at_goal(error)),
             "force": self.last_force,
             "time": self.steps * self.dt,
         }
