@@ -3,7 +3,7 @@
     python benchmarks/swingup_success.py [ilqr ddp mppi]
 
 Starts: the three paper states (``swingup.app.reproduce.paper_states``) and the first 29
-random starts of ``swingup sweep --seed 1`` (``swingup.app.sweep.draw_episode``: cart
+random starts of ``swingup sweep --seed 1`` (``swingup.app.sweep.spec.draw_episode``: cart
 ±0.5 m, angles uniform in [-pi, pi], rates ±2 rad/s, cart at rest); one episode each, 200
 steps, PRNG key split from ``jax.random.key(0)``, all episodes of a controller batched
 under ``vmap``.  Success: ``swingup.metrics.episode_outcome``'s "held from the first
@@ -21,8 +21,8 @@ import numpy as np
 
 from swingup.app import build_controller, build_plant, get_preset
 from swingup.app.config import apply_overrides
-from swingup.app.reproduce import paper_states
-from swingup.app.sweep import SweepSpec, draw_episode
+from swingup.app.reproduce.paper import paper_states
+from swingup.app.sweep.spec import SweepSpec, draw_episode
 from swingup.metrics import episode_metrics, episode_outcome, goal_error
 from swingup.sim import simulate
 

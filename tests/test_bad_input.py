@@ -330,7 +330,8 @@ def test_bad_input_gets_one_line_and_no_files(case, tmp_path):
 def test_ctrl_c_during_a_sweep_exits_130_and_writes_no_summary(tmp_path, monkeypatch):
     """The first chunk finishes, the second is interrupted: its chunk file and every
     file of a complete sweep are absent, the finished chunk is kept for a resume."""
-    import swingup.app.sweep
+    import swingup.app.sweep.chunks
+    from swingup.app.csvfiles import write_csv
 
     calls = []
 
@@ -338,9 +339,9 @@ def test_ctrl_c_during_a_sweep_exits_130_and_writes_no_summary(tmp_path, monkeyp
         calls.append(task)
         if len(calls) > 1:
             raise KeyboardInterrupt
-        swingup.app.sweep._write_csv(swingup.app.sweep.Path(task.path), [{"cell": 0, "episode": 0}])
+        write_csv(task.path, [{"cell": 0, "episode": 0}])
 
-    monkeypatch.setattr(swingup.app.sweep, "run_chunk", chunk)
+    monkeypatch.setattr(swingup.app.sweep.chunks, "run_chunk", chunk)
     out = tmp_path / "sweep"
     res = CliRunner().invoke(app, ["sweep", "--episodes", "4", "--chunk-size", "2", "-o", out])
     assert res.exit_code == 130

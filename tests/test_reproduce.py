@@ -22,6 +22,8 @@ from typer.testing import CliRunner
 
 from swingup.app import reproduce as rep
 from swingup.app.cli import app
+from swingup.app.reproduce.report import convergence_markdown
+from swingup.app.reproduce.verdicts import _compare
 from swingup.metrics import goal_error, steps_to_goal
 from swingup.status import Status
 
@@ -251,15 +253,15 @@ def test_a_run_that_ran_away_is_the_worst_and_is_named():
     rows = rep.convergence(raw, m)
     (row,) = [r for r in rows if r["controller"] == "MPPI" and r["initial_state"] == "180 deg"]
     assert row["ran_away"] == 1 and np.isfinite(row["final_error_mean"])
-    assert "Ran away to non-finite states" in rep.convergence_markdown(rows)
-    assert "MPPI 180 deg 1/3" in rep.convergence_markdown(rows)
-    assert "Ran away" not in rep.convergence_markdown(rep.convergence(_synthetic(fast="ddp")))
+    assert "Ran away to non-finite states" in convergence_markdown(rows)
+    assert "MPPI 180 deg 1/3" in convergence_markdown(rows)
+    assert "Ran away" not in convergence_markdown(rep.convergence(_synthetic(fast="ddp")))
 
 
 def test_a_tie_is_not_a_win():
-    assert rep._compare([(math.inf, math.inf)]) == "undecided"
-    assert rep._compare([(math.inf, math.inf), (3, 5)]) == "holds"
-    assert rep._compare([(3, 5), (6, 5)]) == "depends"
+    assert _compare([(math.inf, math.inf)]) == "undecided"
+    assert _compare([(math.inf, math.inf), (3, 5)]) == "holds"
+    assert _compare([(3, 5), (6, 5)]) == "depends"
 
 
 @pytest.mark.slow

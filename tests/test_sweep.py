@@ -14,13 +14,10 @@ from typer.testing import CliRunner
 from swingup.app import get_preset
 from swingup.app.cli import app
 from swingup.app.config import apply_overrides
-from swingup.app.sweep import (
-    SweepSpec,
-    draw_episode,
-    plan_chunks,
-    run_sweep,
-    wilson_interval,
-)
+from swingup.app.sweep import SweepSpec, run_sweep
+from swingup.app.sweep.chunks import plan_chunks
+from swingup.app.sweep.spec import draw_episode
+from swingup.app.sweep.summary import wilson_interval
 
 TINY = {"controller": "ilqr", "steps": 6, "horizon": 5, "ddp.max_iterations": 3}
 
@@ -183,7 +180,7 @@ def test_batch_size_changes_speed_not_results(tmp_path):
 
 
 def test_success_plot_groups_by_list_valued_factors(tmp_path):
-    from swingup.app.sweep import plot_success_vs_factors
+    from swingup.app.sweep.figures import plot_success_vs_factors
 
     cells = [
         {"noise": n, "cost.Q": q, "success_rate": 0.5, "ci95": [0.2, 0.8]}
@@ -199,7 +196,7 @@ def test_an_unbounded_force_limit_survives_the_spec_file(tmp_path):
     """u_max = inf is a factor value like any other: spec.json keeps it ("inf", not null),
     so a resumed sweep matches its folder, and its cells run without a limit."""
     from swingup.app.output import write_json
-    from swingup.app.sweep import _without_speed_settings, cell_config
+    from swingup.app.sweep.spec import cell_config, without_speed_settings
 
     spec = _spec(factors={"u_max": [float("inf"), 30.0]})
     write_json(tmp_path / "spec.json", spec.to_dict())  # strict JSON: inf would be null
@@ -208,30 +205,30 @@ def test_an_unbounded_force_limit_survives_the_spec_file(tmp_path):
     again = SweepSpec(**saved)
     limits = [cell_config(again, cell).u_max for cell in again.cells()]
     assert limits == [float("inf"), 30.0]
-    assert _without_speed_settings(saved) == _without_speed_settings(spec.to_dict())
+    assert without_speed_settings(saved) == without_speed_settings(spec.to_dict())
 
 
 def test_a_folder_that_stored_vary_values_as_strings_still_resumes():
-    """Before session 21 `--vary` stored its values as strings: the same sweep now."""
-    from swingup.app.sweep import _without_speed_settings
+    """Older folders hold `--vary`'s values as strings: the same sweep now."""
+    from swingup.app.sweep.spec import without_speed_settings
 
     spec = _spec(factors={"ddp.max_iterations": [3, 5], "cost.Q": [[1.0] * 6]})
     old = spec.to_dict()
     old["factors"] = {"ddp.max_iterations": ["3", "5"], "cost.Q": ["1,1,1,1,1,1"]}
-    assert _without_speed_settings(old) == _without_speed_settings(spec.to_dict())
+    assert without_speed_settings(old) == without_speed_settings(spec.to_dict())
     old["factors"]["ddp.max_iterations"] = ["3", "6"]
-    assert _without_speed_settings(old) != _without_speed_settings(spec.to_dict())
+    assert without_speed_settings(old) != without_speed_settings(spec.to_dict())
 
 
 def test_a_folder_started_before_a_config_key_existed_still_resumes():
-    """A spec.json written before a key existed (session 22's nominal sweep has no
+    """A spec.json written before a key existed (an older nominal sweep has no
     mppi.dtype) ran with the key's default: the same sweep.  A base that names another
     value is another sweep."""
-    from swingup.app.sweep import _without_speed_settings
+    from swingup.app.sweep.spec import without_speed_settings
 
     spec = _spec(factors={"mismatch": [0.0]})
     old = spec.to_dict()
     del old["base"]["mppi"]["dtype"], old["base"]["mppi"]["threads"]
-    assert _without_speed_settings(old) == _without_speed_settings(spec.to_dict())
+    assert without_speed_settings(old) == without_speed_settings(spec.to_dict())
     old["base"]["mppi"]["dtype"] = "float32"
-    assert _without_speed_settings(old) != _without_speed_settings(spec.to_dict())
+    assert without_speed_settings(old) != without_speed_settings(spec.to_dict())

@@ -179,7 +179,7 @@ def _success_script() -> dict:
 
 
 def test_success_table_starts_are_the_paper_states_and_sweep_seed_1():
-    from swingup.app.sweep import SweepSpec, draw_episode
+    from swingup.app.sweep.spec import SweepSpec, draw_episode
 
     x0s = _success_script()["starts"]()
     assert x0s.shape == (32, 6)
