@@ -36,6 +36,7 @@ class Problem:
 
     def __post_init__(self) -> None:
         require_x64("a swingup Problem")
+        object.__setattr__(self, "horizon", positive_int(self.horizon, "horizon"))
         if not hasattr(self.dynamics, "step"):
             raise ConfigError(
                 "dynamics needs step(x, u), state_dim and control_dim: wrap a plain function "
@@ -44,7 +45,6 @@ class Problem:
             )
         if callable(self.cost) and not hasattr(self.cost, "stage"):
             object.__setattr__(self, "cost", Cost(self.cost))
-        object.__setattr__(self, "horizon", positive_int(self.horizon, "horizon"))
         m = self.control_dim
         if self.u_max is not None and jnp.shape(self.u_max) not in ((), (m,)):
             raise ConfigError(
