@@ -35,8 +35,9 @@ from swingup.app.output import prepare_output_dir, write_figure, write_json, wri
 from swingup.metrics import episode_metrics, goal_error
 from swingup.sim import ClosedLoop, simulate_timed
 from swingup.status import Status
+from swingup.systems import CartDoublePendulum
 
-STATE_NAMES = ("p", "p_dot", "th1", "th1_dot", "th2", "th2_dot")
+STATE_NAMES = CartDoublePendulum.state_names
 
 #: Files of a complete run folder, in the order they are written (metrics.json last).
 RUN_FILES = ("trajectory.npz", "config.json", "states.png", "metrics.json")

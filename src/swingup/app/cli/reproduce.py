@@ -22,6 +22,7 @@ from swingup.app.cli.common import (
 )
 from swingup.app.cli.console import print_table, spinner, step_progress
 from swingup.app.cli.resolve import resolve_config
+from swingup.app.config import CONTROLLERS
 from swingup.app.output import default_dir, output_dir
 from swingup.app.presets import PRESETS
 from swingup.errors import ConfigError
@@ -51,8 +52,8 @@ def reproduce(
         bool, flag("--typo", help="Use the paper's printed (wrong) gravity term.")
     ] = False,
     controllers: Annotated[
-        str, typer.Option("--controllers", help="Comma-separated, from ddp,ilqr,mppi.")
-    ] = "ddp,ilqr,mppi",
+        str, typer.Option("--controllers", help=f"Comma-separated, from {','.join(CONTROLLERS)}.")
+    ] = ",".join(CONTROLLERS),
     batched: Annotated[
         bool,
         flag(

@@ -16,6 +16,7 @@ from swingup.app.config import Config, apply_overrides, load_toml, parse_assignm
 from swingup.app.config import validate as validate_config
 from swingup.app.presets import get_preset
 from swingup.errors import ConfigError
+from swingup.systems import CartDoublePendulum
 
 
 def parse_numbers(
@@ -94,7 +95,10 @@ def resolve_config(
     return validate_config(config)
 
 
-X0_LABELS = "p, p_dot, th1, th1_dot, th2, th2_dot in m, m/s, rad, rad/s"
+X0_LABELS = (
+    f"{', '.join(CartDoublePendulum.state_names)} in "
+    f"{', '.join(dict.fromkeys(CartDoublePendulum.state_units))}"
+)
 
 
 def parse_x0(text: str | None) -> list[float] | None:
