@@ -8,6 +8,12 @@ finite number".  ``checked_dataclass`` registers the class so that JAX rebuilds 
 by field instead: what a user constructs (and ``dataclasses.replace``) is checked, what
 JAX derives from it is not.  Fields marked ``metadata=dict(static=True)`` are auxiliary
 data (hashed, part of a compiled function's key), the others are leaves.
+
+A field may also declare its rule, ``metadata=dict(check=RULE)``: a function
+``RULE(value, name) -> value`` that returns the value (converted, e.g. to a plain ``int``)
+or raises a ConfigError naming ``name``.  ``check_fields`` applies them in a class's
+``__post_init__`` (``name`` = the class's label and the field), ``swingup.app``'s config
+loader applies the same rules to its keys (``name`` = the config key).
 """
 
 from __future__ import annotations
@@ -54,6 +60,29 @@ def concrete(value) -> np.ndarray | None:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         return None
+
+
+def check_fields(obj, label: str) -> None:
+    """Apply the rule each field of the frozen dataclass ``obj`` declares
+    (``metadata=dict(check=RULE)``), naming a field ``f"{label} {field}"``, and store the
+    value it returns."""
+    for f in dataclasses.fields(obj):
+        rule = f.metadata.get("check")
+        if rule is not None:
+            object.__setattr__(obj, f.name, rule(getattr(obj, f.name), f"{label} {f.name}"))
+
+
+def one_of(*choices: str):
+    """The rule: ``value`` is one of ``choices``."""
+    names = [repr(c) for c in choices]
+    alternatives = " or ".join([", ".join(names[:-1]), names[-1]] if len(names) > 1 else names)
+
+    def rule(value, name: str):
+        if value not in choices:
+            raise ConfigError(f"unknown {name} {value!r}; {name} must be {alternatives}")
+        return value
+
+    return rule
 
 
 def positive_int(value, name: str) -> int:

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax.numpy as jnp
 
-from swingup.app.config import Config, estimated_parameters, validate
+from swingup.app.config import SCALED, Config, estimated_parameters, validate
+from swingup.app.schema import values_for
 from swingup.control import DDPController, KalmanObserved, MPPIController, Observed
 from swingup.costs import TrackingCost
 from swingup.plant import Friction, Plant, serial_chain_damping
@@ -15,10 +18,7 @@ from swingup.systems import CartDoublePendulum, Discretization
 
 
 def build_model(config: Config) -> CartDoublePendulum:
-    m = config.model
-    return CartDoublePendulum(
-        m0=m.m0, m1=m.m1, m2=m.m2, L1=m.L1, L2=m.L2, g=m.g, gravity_typo=m.gravity_typo
-    )
+    return CartDoublePendulum(**values_for(config.model, CartDoublePendulum))
 
 
 def build_plant(config: Config) -> Plant:
@@ -26,12 +26,9 @@ def build_plant(config: Config) -> Plant:
     ``plant.scale``, friction if any, the plant's own integrator and substeps (or MuJoCo's,
     ``plant.engine``), and its noise, disturbances and actuator limit."""
     p = config.plant
-    m = config.model
-    model = (m.m0, m.m1, m.m2, m.L1, m.L2)
-    m0, m1, m2, L1, L2 = (a * b for a, b in zip(model, p.scale, strict=True))
-    system = CartDoublePendulum(
-        m0=m0, m1=m1, m2=m2, L1=L1, L2=L2, g=m.g, gravity_typo=m.gravity_typo
-    )
+    model = build_model(config)
+    scaled = {n: getattr(model, n) * f for n, f in zip(SCALED, p.scale, strict=True)}
+    system = dataclasses.replace(model, **scaled)
     if p.engine != "swingup":
         from swingup.mujoco import mujoco_dynamics
 
@@ -39,16 +36,10 @@ def build_plant(config: Config) -> Plant:
     else:
         if p.friction_cart > 0 or any(b > 0 for b in p.friction_joints):
             system = Friction(system, serial_chain_damping(p.friction_cart, p.friction_joints))
-        dynamics = Discretization(system, config.dt, p.integrator, p.substeps)
-    return Plant(
-        dynamics,
-        u_max=p.u_max,
-        measurement_noise=jnp.asarray(p.measurement_noise, dtype=float),
-        force_noise=p.force_noise,
-        impulse=p.impulse,
-        impulse_step=p.impulse_step,
-        impulse_period=p.impulse_period,
-    )
+        dynamics = Discretization(system, config.dt, **values_for(p, Discretization))
+    disturbances = values_for(p, Plant)  # u_max, the noise, the impulse
+    noise = jnp.asarray(p.measurement_noise, dtype=float)
+    return Plant(dynamics, **{**disturbances, "measurement_noise": noise})
 
 
 def build_cost(config: Config) -> TrackingCost:
@@ -57,38 +48,22 @@ def build_cost(config: Config) -> TrackingCost:
     would still be computed, two per sample and step in MPPI's rollouts (K = 4096,
     H = 50: 1.7 -> 1.5 ms, benchmarks/RESULTS.md).  A sweep over these weights that
     includes zero therefore compiles that cell's program apart."""
-    c = config.cost
-    return TrackingCost(
-        Q=jnp.asarray(c.Q),
-        R=c.R,
-        terminal_scale=c.terminal_scale,
-        target=jnp.asarray(c.target),
-        angle_cos=jnp.asarray(c.angle_cos) if any(w != 0 for w in c.angle_cos) else None,
-        cart_wall=c.cart_wall,
-        cart_limit=c.cart_limit,
-    )
+    weights = values_for(config.cost, TrackingCost)
+    weights = {k: jnp.asarray(v) if isinstance(v, list) else v for k, v in weights.items()}
+    if not any(w != 0 for w in config.cost.angle_cos):
+        weights["angle_cos"] = None
+    return TrackingCost(**weights)
 
 
 def build_problem(config: Config, horizon: int | None = None) -> Problem:
-    m = config.model
-    dynamics = Discretization(build_model(config), config.dt, m.integrator, m.substeps)
+    discretization = values_for(config.model, Discretization)
+    dynamics = Discretization(build_model(config), config.dt, **discretization)
     return Problem(dynamics, build_cost(config), horizon or config.horizon, config.u_max)
 
 
 def ddp_settings(config: Config, second_order: bool) -> DDPSettings:
-    d = config.ddp
-    return DDPSettings(
-        max_iterations=d.max_iterations,
-        second_order=second_order,
-        line_search_steps=d.line_search_steps,
-        tolerance=d.tolerance,
-        line_search_factor=d.line_search_factor,
-        accept_ratio=d.accept_ratio,
-        mu_min=d.mu_min,
-        mu_max=d.mu_max,
-        mu_factor=d.mu_factor,
-        tensor=d.tensor,
-    )
+    """``[ddp]``'s solver settings; ``second_order`` for DDP, not for iLQR."""
+    return DDPSettings(**values_for(config.ddp, DDPSettings), second_order=second_order)
 
 
 def build_controller(config: Config) -> DDPController | MPPIController:
@@ -154,19 +129,16 @@ def build_controller(config: Config) -> DDPController | MPPIController:
             )
         return _observed(config, MPPIController(problem, settings, threads=s.threads))
     settings = ddp_settings(config, second_order=config.controller == "ddp")
-    return _observed(
-        config,
-        DDPController(
-            build_problem(config), settings, config.ddp.init_scale, config.ddp.warm_start
-        ),
-    )
+    warm = values_for(config.ddp, DDPController)  # init_scale, warm_start
+    return _observed(config, DDPController(build_problem(config), settings, **warm))
 
 
 def check(config: Config, plant: bool = True) -> Config:
     """``config`` if a run can be built from it: ``validate``, then the controller (and
-    with ``plant`` the plant) built once, so that the checks of the solvers' own settings
-    (``DDPSettings``, ``MPPISettings``, ...) run too.  Raises ConfigError naming the bad
-    setting."""
+    with ``plant`` the plant) built once, so that the checks of the classes a table
+    alone does not make run too (``DDPController``'s ``init_scale`` and ``warm_start``,
+    which need a problem; ``MPPISettings``; ``Plant``).  Raises ConfigError naming the
+    bad setting."""
     build_controller(config)
     if plant:
         build_plant(config)

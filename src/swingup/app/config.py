@@ -4,6 +4,19 @@ A ``Config`` is pure data (it holds no JAX objects); ``swingup.app.build`` turns
 into a model, a plant and a controller.  Every field can be set from a TOML file whose
 tables mirror the sections (``[model]``, ``[plant]``, ``[cost]``, ``[ddp]``, ``[mppi]``)
 or from the command line as ``--set section.key=value``.  Unknown keys are errors.
+
+The library's settings classes are the schema (``swingup.app.schema``): ``[ddp]`` is
+``DDPSettings`` (but ``second_order``, which the controller's name sets) and the DDP
+controller's ``warm_start`` and ``init_scale``; ``[model]`` the system's parameters and
+the discretisation's integrator and substeps; ``[cost]`` ``TrackingCost``'s weights.  A
+key's default and rule are its field's.  Where the class declares no rule for a key,
+the table gives it here: the cost's weights (``TrackingCost`` does not check them), the
+system's parameters, integrator and substeps (``CartDoublePendulum`` and
+``Discretization`` check them in ``__post_init__``, in words that name no config key);
+and the defaults the class lacks (the cost's weights, their lengths).  ``[plant]``,
+``[mppi]`` and the top-level keys are the app's own tables.  ``validate`` applies every
+rule once, naming the config key, and then the checks that relate keys of different
+tables.
 """
 
 from __future__ import annotations
@@ -17,29 +30,94 @@ from typing import Any
 
 import numpy as np
 
+from swingup.app.schema import (
+    check,
+    keys_of,
+    non_negative,
+    placed,
+    positive,
+    require,
+    section,
+    setting,
+)
+from swingup.control import DDPController
+from swingup.costs import TrackingCost
 from swingup.errors import ConfigError
+from swingup.pytree import one_of, positive_int
+from swingup.solvers.ddp import DDPSettings
+from swingup.systems import CartDoublePendulum, Discretization
+from swingup.systems.cart_double_pendulum import PHYSICAL_PARAMETERS
+from swingup.systems.integrators import INTEGRATORS
 
 CONTROLLERS = ("ddp", "ilqr", "mppi")
-INTEGRATOR_NAMES = ("euler", "semi_implicit_euler", "rk4")
 PLANT_ENGINES = ("swingup", "mujoco", "mujoco-gym")
 MPPI_DTYPES = ("float64", "float32")
 HANGING = (0.0, 0.0, math.pi, 0.0, math.pi, 0.0)
 ESTIMABLE_PARAMETERS = ("m0", "m1", "m2", "L1", "L2", "g")
+INTEGRATOR = one_of(*INTEGRATORS)
+SCALED = ("m0", "m1", "m2", "L1", "L2")  # the parameters plant.scale multiplies
 
 
-@dataclass
+def _positive(v: np.ndarray) -> np.ndarray:
+    return np.isfinite(v) & (v > 0)
+
+
+@section(
+    [
+        *keys_of(CartDoublePendulum, rules=dict.fromkeys(PHYSICAL_PARAMETERS, positive)),
+        *keys_of(
+            Discretization,
+            only=("integrator", "substeps"),
+            rules={"integrator": INTEGRATOR, "substeps": positive_int},
+        ),
+    ],
+    validated_by=(CartDoublePendulum,),
+)
 class ModelConfig:
     """The controller's internal model: physical parameters and discretisation."""
 
-    m0: float = 1.0
-    m1: float = 0.1
-    m2: float = 0.1
-    L1: float = 0.5
-    L2: float = 0.5
-    g: float = 9.81
-    gravity_typo: bool = False
-    integrator: str = "rk4"
-    substeps: int = 1
+
+@section(
+    keys_of(
+        TrackingCost,
+        exclude=("angle_indices",),  # the system's (the cart double pendulum's default)
+        defaults={
+            "Q": [50.0, 200.0, 1000.0, 130.0, 1000.0, 130.0],
+            "R": 0.3,
+            "target": [0.0] * 6,
+            "angle_cos": [0.0, 0.0],
+        },
+        rules={
+            **dict.fromkeys(("Q", "R", "terminal_scale", "angle_cos", "cart_wall"), non_negative),
+            "target": require(np.isfinite, "must be 6 finite numbers"),
+            "cart_limit": require(_positive, "must be a positive number of m"),
+        },
+    )
+)
+class CostConfig:
+    """Tracking cost weights (see ``swingup.costs``)."""
+
+
+@section(
+    placed(
+        keys_of(DDPSettings, exclude=("second_order",)),  # the controller's name sets it
+        keys_of(DDPController, only=("warm_start", "init_scale")),  # checked when built
+        before="tensor",
+    ),
+    validated_by=(DDPSettings,),
+)
+class DDPConfig:
+    """DDP / iLQR solver and warm-start settings (see ``swingup.solvers.ddp``,
+    ``swingup.control.DDPController``)."""
+
+
+def _scale_rule(value, name: str):
+    for parameter, factor in zip(SCALED, value, strict=True):
+        if not (math.isfinite(factor) and factor > 0):
+            raise ConfigError(
+                f"{name} needs 5 positive factors (m0, m1, m2, L1, L2); {parameter} is {factor}"
+            )
+    return value
 
 
 @dataclass
@@ -58,48 +136,18 @@ class PlantConfig:
     masses, damping, rail and 0.01 s RK4; scale, friction, integrator and substeps do not
     apply).  The MuJoCo engines need ``swingup[mujoco]``."""
 
-    engine: str = "swingup"
-    integrator: str = "rk4"
-    substeps: int = 1
-    scale: list[float] = field(default_factory=lambda: [1.0] * 5)
-    friction_cart: float = 0.0
-    friction_joints: list[float] = field(default_factory=lambda: [0.0, 0.0])
-    measurement_noise: list[float] = field(default_factory=lambda: [0.0] * 6)
-    force_noise: float = 0.0
-    impulse: float = 0.0
-    impulse_step: int = 0
-    impulse_period: int = 0
-    u_max: float = math.inf
-
-
-@dataclass
-class CostConfig:
-    """Tracking cost weights (see ``swingup.costs``)."""
-
-    Q: list[float] = field(default_factory=lambda: [50.0, 200.0, 1000.0, 130.0, 1000.0, 130.0])
-    R: float = 0.3
-    terminal_scale: float = 10.0
-    target: list[float] = field(default_factory=lambda: [0.0] * 6)
-    angle_cos: list[float] = field(default_factory=lambda: [0.0, 0.0])
-    cart_wall: float = 0.0
-    cart_limit: float = 1.0
-
-
-@dataclass
-class DDPConfig:
-    """DDP / iLQR solver and warm-start settings (see ``swingup.solvers.ddp``)."""
-
-    max_iterations: int = 50
-    tolerance: float = 1e-6
-    line_search_factor: float = 0.5
-    line_search_steps: int = 10
-    accept_ratio: float = 1e-4
-    mu_min: float = 1e-6
-    mu_max: float = 1e10
-    mu_factor: float = 2.0
-    warm_start: str = "shift"
-    init_scale: float = 1.0
-    tensor: str = "in_sweep"  # full DDP's V_x . F_zz: "in_sweep" or "batched" (see ddp.py)
+    engine: str = setting("swingup", one_of(*PLANT_ENGINES))
+    integrator: str = setting("rk4", INTEGRATOR)
+    substeps: int = setting(1, positive_int)
+    scale: list[float] = setting([1.0] * 5, _scale_rule)
+    friction_cart: float = setting(0.0, non_negative)
+    friction_joints: list[float] = setting([0.0, 0.0], non_negative)
+    measurement_noise: list[float] = setting([0.0] * 6, non_negative)
+    force_noise: float = setting(0.0, non_negative)
+    impulse: float = setting(0.0, require(np.isfinite, "must be a finite number of N s"))
+    impulse_step: int = setting(0, require(lambda v: v >= 0, "must be >= 0"))
+    impulse_period: int = setting(0, require(lambda v: v >= 0, "must be >= 0"))
+    u_max: float = setting(math.inf, require(lambda v: v > 0, "must be positive (inf: no limit)"))
 
 
 @dataclass
@@ -152,31 +200,65 @@ class MPPIConfig:
     dtype: str = "float64"  # of the samples and rollouts: "float64" or "float32"
 
 
+#: [mppi] stays the app's own table until the MPPI recipe's new classes are its schema
+MPPIConfig.key_rules = {
+    **dict.fromkeys(("sigma", "temperature"), positive),
+    **dict.fromkeys(("samples", "iterations", "threads"), positive_int),
+    "rollout_chunk": require(
+        lambda v: v >= 0, "must be 0 (chosen for the backend) or a positive integer"
+    ),
+    "horizon": require(lambda v: v >= 0, "must be >= 0 (0: the shared horizon)"),
+    "dtype": one_of(*MPPI_DTYPES),
+    "noise_smoothing": require(lambda v: (0 <= v) & (v < 1), "must be in [0, 1)"),
+}
+
+
+def _seed_rule(value, name: str):
+    if not -(2**63) <= value < 2**63:
+        raise ConfigError(f"{name} must fit in 64 bits (|seed| < 2**63), got {value}")
+    return value
+
+
+def _parameters_rule(value, name: str):
+    unknown = [n for n in _names(value) if n not in ESTIMABLE_PARAMETERS]
+    if unknown:
+        choices = ", ".join(ESTIMABLE_PARAMETERS)
+        raise ConfigError(f"cannot estimate {unknown}; {name} are from {choices}")
+    return value
+
+
+_STDS = require(
+    lambda v: (v.shape == (6,)) & np.isfinite(v) & (v >= 0), "needs 6 finite numbers >= 0"
+)
+
+
 @dataclass
 class Config:
     """Everything a closed-loop run needs."""
 
     preset: str = "custom"
-    controller: str = "ddp"
-    dt: float = 0.05
-    horizon: int = 10
-    u_max: float = math.inf
-    steps: int = 200
-    seed: int = 0
-    x0: list[float] = field(default_factory=lambda: list(HANGING))
+    controller: str = setting("ddp", one_of(*CONTROLLERS))
+    dt: float = setting(0.05, positive)
+    horizon: int = setting(10, positive_int)
+    u_max: float = setting(math.inf, require(lambda v: v > 0, "must be positive"))
+    steps: int = setting(200, positive_int)
+    seed: int = setting(0, _seed_rule)
+    x0: list[float] = setting(list(HANGING), require(np.isfinite, "must be 6 finite numbers"))
     #: state estimate the controller acts on: x_hat = x_pred + observer_gain (y - x_pred)
     #: with x_pred the model's prediction (``swingup.control.Observed``); 1 = raw measurement
-    observer_gain: float = 1.0
+    observer_gain: float = setting(1.0, require(lambda v: (0 < v) & (v <= 1), "must be in (0, 1]"))
     #: an extended Kalman filter instead (``swingup.control.KalmanObserved``) when
     #: ``observer_noise`` (the sensor's noise std per state) is > 0: it trusts the model as
     #: much as ``observer_process_noise`` (std of the model's error per step) allows
-    observer_noise: list[float] = field(default_factory=lambda: [0.0] * 6)
-    observer_process_noise: list[float] = field(default_factory=lambda: [1e-3] * 6)
+    observer_noise: list[float] = setting([0.0] * 6, _STDS)
+    observer_process_noise: list[float] = setting([1e-3] * 6, _STDS)
     #: model parameters the Kalman filter also estimates, comma-separated names from m0,
     #: m1, m2, L1, L2, g (e.g. "m0,L1"), as log-scale factors with prior std
     #: ``observer_parameter_prior``; the controller then plans with the estimated model
-    observer_parameters: str = ""
-    observer_parameter_prior: float = 0.2
+    observer_parameters: str = setting("", _parameters_rule)
+    observer_parameter_prior: float = setting(
+        0.2, require(_positive, "must be a positive finite number")
+    )
     model: ModelConfig = field(default_factory=ModelConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     cost: CostConfig = field(default_factory=CostConfig)
@@ -299,145 +381,29 @@ def load_toml(path: str | Path) -> dict[str, Any]:
 
 
 def validate(config: Config) -> Config:
-    """Check the values a run depends on; raise ConfigError naming the bad one."""
-    if config.controller not in CONTROLLERS:
-        raise ConfigError(
-            f"unknown controller {config.controller!r}; choose one of {', '.join(CONTROLLERS)}"
-        )
-    positive = {
-        "dt": config.dt,
-        "u_max": config.u_max,
-        "mppi.sigma": config.mppi.sigma,
-        "mppi.temperature": config.mppi.temperature,
-    }
-    for name in ("m0", "m1", "m2", "L1", "L2", "g"):
-        positive[f"model.{name}"] = getattr(config.model, name)
-    for name, value in positive.items():
-        if math.isnan(value) or value <= 0:
-            raise ConfigError(f"{name} must be positive, got {value}")
-        if math.isinf(value) and name != "u_max":  # u_max = inf means no limit
-            raise ConfigError(f"{name} must be a finite number, got {value}")
-    counts = {
-        "horizon": config.horizon,
-        "steps": config.steps,
-        "mppi.samples": config.mppi.samples,
-        "mppi.iterations": config.mppi.iterations,
-        "model.substeps": config.model.substeps,
-        "plant.substeps": config.plant.substeps,
-        "ddp.line_search_steps": config.ddp.line_search_steps,
-        "ddp.max_iterations": config.ddp.max_iterations,
-        "mppi.threads": config.mppi.threads,
-    }
-    for name, value in counts.items():
-        if value < 1:
-            raise ConfigError(f"{name} must be a positive integer, got {value}")
-    if config.mppi.rollout_chunk < 0:
-        raise ConfigError(
-            "mppi.rollout_chunk must be 0 (chosen for the backend) or a positive integer, "
-            f"got {config.mppi.rollout_chunk}"
-        )
-    _validate_cost(config.cost)
-    for name in ("model.integrator", "plant.integrator"):
-        section, key = name.split(".")
-        value = getattr(getattr(config, section), key)
-        if value not in INTEGRATOR_NAMES:
-            raise ConfigError(
-                f"unknown {name} {value!r}; choose one of {', '.join(INTEGRATOR_NAMES)}"
-            )
-    if config.mppi.horizon < 0:
-        raise ConfigError(
-            f"mppi.horizon must be >= 0 (0: the shared horizon), got {config.mppi.horizon}"
-        )
-    if not -(2**63) <= config.seed < 2**63:
-        raise ConfigError(f"seed must fit in 64 bits (|seed| < 2**63), got {config.seed}")
-    if config.mppi.dtype not in MPPI_DTYPES:
-        raise ConfigError(f"mppi.dtype must be 'float64' or 'float32', got {config.mppi.dtype!r}")
-    if config.ddp.tensor not in ("in_sweep", "batched"):
-        raise ConfigError(f"ddp.tensor must be 'in_sweep' or 'batched', got {config.ddp.tensor!r}")
-    if config.ddp.warm_start not in ("shift", "random"):
-        raise ConfigError(
-            f"ddp.warm_start must be 'shift' or 'random', got {config.ddp.warm_start!r}"
-        )
-    if any(not math.isfinite(v) for v in config.x0):
-        raise ConfigError(f"x0 must be 6 finite numbers, got {config.x0}")
-    if not 0.0 <= config.mppi.noise_smoothing < 1.0:
-        raise ConfigError("mppi.noise_smoothing must be in [0, 1)")
-    if not 0.0 < config.observer_gain <= 1.0:
-        raise ConfigError(f"observer_gain must be in (0, 1], got {config.observer_gain}")
-    _validate_kalman(config)
-    _validate_plant(config.plant)
-    if config.plant.impulse != 0 and config.plant.impulse_step >= config.steps:
-        raise ConfigError(
-            f"plant.impulse_step ({config.plant.impulse_step}) must be below steps "
-            f"({config.steps}): the impulse would never be applied"
-        )
-    if config.plant.engine not in PLANT_ENGINES:
-        engines = ", ".join(PLANT_ENGINES)
-        raise ConfigError(f"unknown plant.engine {config.plant.engine!r}; choose one of {engines}")
-    return config
-
-
-def estimated_parameters(config: Config) -> tuple[str, ...]:
-    """The names in ``observer_parameters`` ("m0,L1" -> ("m0", "L1"))."""
-    return tuple(n.strip() for n in config.observer_parameters.split(",") if n.strip())
-
-
-def _validate_kalman(config: Config) -> None:
-    noise, process = config.observer_noise, config.observer_process_noise
-    for name, values in (("observer_noise", noise), ("observer_process_noise", process)):
-        if len(values) != 6 or not all(math.isfinite(v) and v >= 0 for v in values):
-            raise ConfigError(f"{name} needs 6 finite numbers >= 0, got {values}")
+    """``config`` if every key satisfies its rule (``swingup.app.schema.check``) and the
+    keys of different tables agree; else a ConfigError naming the bad one."""
+    check(config)
+    noise = config.observer_noise
     if any(v > 0 for v in noise):
         if not all(v > 0 for v in noise):
             raise ConfigError("observer_noise must be > 0 for every state (or all 0: no filter)")
         if config.observer_gain != 1.0:
             raise ConfigError("choose one observer: observer_gain < 1 or observer_noise > 0")
-    unknown = [n for n in estimated_parameters(config) if n not in ESTIMABLE_PARAMETERS]
-    if unknown:
-        choices = ", ".join(ESTIMABLE_PARAMETERS)
-        raise ConfigError(f"cannot estimate {unknown}; observer_parameters are from {choices}")
-    if config.observer_parameters and not any(v > 0 for v in noise):
+    elif config.observer_parameters:
         raise ConfigError("observer_parameters needs the Kalman filter: set observer_noise > 0")
-    if not (math.isfinite(config.observer_parameter_prior) and config.observer_parameter_prior > 0):
-        raise ConfigError("observer_parameter_prior must be a positive finite number")
+    if config.plant.impulse != 0 and config.plant.impulse_step >= config.steps:
+        raise ConfigError(
+            f"plant.impulse_step ({config.plant.impulse_step}) must be below steps "
+            f"({config.steps}): the impulse would never be applied"
+        )
+    return config
 
 
-def _validate_cost(c: CostConfig) -> None:
-    non_negative = {
-        "cost.Q": c.Q,
-        "cost.R": [c.R],
-        "cost.terminal_scale": [c.terminal_scale],
-        "cost.angle_cos": c.angle_cos,
-        "cost.cart_wall": [c.cart_wall],
-    }
-    for name, values in non_negative.items():
-        if not all(math.isfinite(v) and v >= 0 for v in values):
-            got = values if len(values) > 1 else values[0]
-            raise ConfigError(f"{name} must be finite and >= 0, got {got}")
-    if not all(math.isfinite(v) for v in c.target):
-        raise ConfigError(f"cost.target must be 6 finite numbers, got {c.target}")
-    if not (math.isfinite(c.cart_limit) and c.cart_limit > 0):
-        raise ConfigError(f"cost.cart_limit must be a positive number of m, got {c.cart_limit}")
+def estimated_parameters(config: Config) -> tuple[str, ...]:
+    """The names in ``observer_parameters`` ("m0,L1" -> ("m0", "L1"))."""
+    return _names(config.observer_parameters)
 
 
-def _validate_plant(p: PlantConfig) -> None:
-    for name, value in zip(("m0", "m1", "m2", "L1", "L2"), p.scale, strict=True):
-        if not (math.isfinite(value) and value > 0):
-            raise ConfigError(
-                f"plant.scale needs 5 positive factors (m0, m1, m2, L1, L2); {name} is {value}"
-            )
-    non_negative = {
-        "plant.friction_cart": [p.friction_cart],
-        "plant.friction_joints": p.friction_joints,
-        "plant.measurement_noise": p.measurement_noise,
-        "plant.force_noise": [p.force_noise],
-    }
-    for name, values in non_negative.items():
-        if not all(math.isfinite(v) and v >= 0 for v in values):
-            raise ConfigError(f"{name} must be finite and >= 0, got {values}")
-    if not math.isfinite(p.impulse):
-        raise ConfigError(f"plant.impulse must be a finite number of N s, got {p.impulse}")
-    if p.impulse_step < 0 or p.impulse_period < 0:
-        raise ConfigError("plant.impulse_step and plant.impulse_period must be >= 0")
-    if math.isnan(p.u_max) or p.u_max <= 0:
-        raise ConfigError(f"plant.u_max must be positive (inf: no limit), got {p.u_max}")
+def _names(text: str) -> tuple[str, ...]:
+    return tuple(n.strip() for n in text.split(",") if n.strip())

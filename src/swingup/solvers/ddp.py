@@ -58,7 +58,7 @@ import numpy as np
 
 from swingup.errors import ConfigError
 from swingup.problem import Problem
-from swingup.pytree import checked_dataclass, concrete, positive_int
+from swingup.pytree import check_fields, checked_dataclass, concrete, one_of, positive_int
 from swingup.solvers.box_qp import box_qp
 from swingup.solvers.derivatives import step_derivatives
 from swingup.solvers.small_linalg import mm
@@ -86,26 +86,30 @@ MAX_BACKWARD_TRIES = 100
 @checked_dataclass
 @dataclass(frozen=True)
 class DDPSettings:
-    """Solver settings; the static ones (shapes, flags) are marked, the rest are data."""
+    """Solver settings; the static ones (shapes, flags) are marked, the rest are data.
 
-    max_iterations: int = field(default=50, metadata=dict(static=True))
+    A count or a name declares its rule on its field (``metadata=dict(check=...)``,
+    ``swingup.pytree.check_fields``); the data fields' ranges and ``mu_min < mu_max`` are
+    checked below, on concrete values only.  The fields, in this order, are also the
+    ``[ddp]`` table of ``swingup.app``'s config (all but ``second_order``, which the
+    controller's name sets), with these rules and defaults.
+    """
+
+    max_iterations: int = field(default=50, metadata=dict(static=True, check=positive_int))
     second_order: bool = field(default=True, metadata=dict(static=True))
-    line_search_steps: int = field(default=10, metadata=dict(static=True))
-    tensor: str = field(default="in_sweep", metadata=dict(static=True))
     tolerance: float = 1e-6
     line_search_factor: float = 0.5
+    line_search_steps: int = field(default=10, metadata=dict(static=True, check=positive_int))
     accept_ratio: float = 1e-4
     mu_min: float = 1e-6
     mu_max: float = 1e10
     mu_factor: float = 2.0
+    tensor: str = field(
+        default="in_sweep", metadata=dict(static=True, check=one_of(*TENSOR_METHODS))
+    )
 
     def __post_init__(self) -> None:
-        if self.tensor not in TENSOR_METHODS:
-            raise ConfigError(
-                f"unknown DDP tensor method {self.tensor!r}; choose one of {TENSOR_METHODS}"
-            )
-        for name in ("max_iterations", "line_search_steps"):
-            object.__setattr__(self, name, positive_int(getattr(self, name), f"DDP {name}"))
+        check_fields(self, "DDP")
         rules = {
             "tolerance": (lambda v: v >= 0, ">= 0"),
             "line_search_factor": (lambda v: (0 < v) & (v < 1), "in (0, 1)"),
