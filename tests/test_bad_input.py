@@ -330,7 +330,8 @@ def test_bad_input_gets_one_line_and_no_files(case, tmp_path):
 def test_ctrl_c_during_a_sweep_exits_130_and_writes_no_summary(tmp_path, monkeypatch):
     """The first chunk finishes, the second is interrupted: its chunk file and every
     file of a complete sweep are absent, the finished chunk is kept for a resume."""
-    import swingup.app.sweep
+    import swingup.app.sweep.chunks
+    from swingup.app.csvfiles import write_csv
 
     calls = []
 
@@ -338,9 +339,9 @@ def test_ctrl_c_during_a_sweep_exits_130_and_writes_no_summary(tmp_path, monkeyp
         calls.append(task)
         if len(calls) > 1:
             raise KeyboardInterrupt
-        swingup.app.sweep._write_csv(swingup.app.sweep.Path(task.path), [{"cell": 0, "episode": 0}])
+        write_csv(task.path, [{"cell": 0, "episode": 0}])
 
-    monkeypatch.setattr(swingup.app.sweep, "run_chunk", chunk)
+    monkeypatch.setattr(swingup.app.sweep.chunks, "run_chunk", chunk)
     out = tmp_path / "sweep"
     res = CliRunner().invoke(app, ["sweep", "--episodes", "4", "--chunk-size", "2", "-o", out])
     assert res.exit_code == 130
@@ -363,7 +364,7 @@ def test_bench_checks_its_json_path_before_benchmarking(tmp_path):
 
 
 def test_a_run_that_diverged_or_fell_back_says_so():
-    from swingup.app.cli import run_warnings
+    from swingup.app.cli.run import run_warnings
 
     calm = {"steps": 100, "fallback_steps": 3, "first_nonfinite_state_step": None}
     assert run_warnings(calm) == []
@@ -375,7 +376,7 @@ def test_a_run_that_diverged_or_fell_back_says_so():
 
 
 def test_a_run_that_ran_away_to_huge_finite_states_says_so():
-    from swingup.app.cli import run_warnings, summary_rows
+    from swingup.app.cli.run import run_warnings, summary_rows
 
     metrics = {"steps": 10, "fallback_steps": 0, "first_nonfinite_state_step": None,
                "max_abs_position_or_rate": 1.5e39, "final_cart_position": -1.5e39}  # fmt: skip
@@ -406,7 +407,7 @@ def test_an_output_folder_that_cannot_be_looked_at_is_one_line(tmp_path, monkeyp
     """Path.exists raises PermissionError under a folder the user cannot enter."""
     import pathlib
 
-    from swingup.app.runner import prepare_output_dir
+    from swingup.app.output import prepare_output_dir
 
     def denied(self):
         raise PermissionError(13, "Permission denied")

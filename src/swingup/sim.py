@@ -61,7 +61,9 @@ def plant_key(key: jax.Array) -> jax.Array:
     return jax.random.fold_in(key, PLANT_KEY_TAG)
 
 
-def simulate(controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Array) -> ClosedLoop:
+def simulate(
+    controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Array | None = None
+) -> ClosedLoop:
     """Run ``steps`` control steps from ``x0`` as one ``lax.scan`` (``steps`` is static).
 
     Each step: the controller sees ``plant.observe(x)`` (the true state plus measurement
@@ -69,8 +71,9 @@ def simulate(controller: Any, plant: Any, x0: jax.Array, steps: int, key: jax.Ar
     ``plant.force(u)`` (saturated, disturbed); ``states`` are the true states.  ``plant``
     is a ``Plant`` or a discrete system with ``step(x, u)``, ``dt``, ``state_dim`` and
     ``control_dim`` (a ``Discretization``; no disturbances).  The controller's
-    key is ``key``; the plant's is ``plant_key(key)``.
+    key is ``key`` (default ``jax.random.key(0)``); the plant's is ``plant_key(key)``.
     """
+    key = jax.random.key(0) if key is None else key
     plant = as_plant(plant)
     x0 = check_state(x0, plant.state_dim)
     steps = positive_int(steps, "steps")
@@ -105,7 +108,7 @@ def simulate_many(
     runs until the slowest episode of the batch has stopped, and 64 episodes of 100 steps
     ran 1.8-2.5x faster one after another than all under ``vmap`` with iLQR (278-364
     against 141-155 episodes/s) and 1.0-1.4x with MPPI K = 100 float32 (743-788 against
-    547-712; ``swingup bench``'s batched rows, benchmarks/RESULTS.md, session 14).
+    547-712; ``swingup bench``'s batched rows).
     A large ``batch_size`` is for wide hardware (a GPU) and fixed-work controllers."""
 
     x0s = jnp.asarray(x0s)
@@ -183,7 +186,7 @@ def simulate_timed(
     ``default`` preset's RK4 x 10 plant with its noise draws) no longer wait behind the
     step's compile.  On the 2-core development machine the first tick came 0.4-0.6 s
     sooner after the step's compile; the step's compile may take longer when the other
-    core is busy (benchmarks/RESULTS.md, session 20).  A controller whose control is not a
+    core is busy.  A controller whose control is not a
     float64 vector of the dynamics' ``control_dim`` has the tick compiled again at its
     first call.
     """

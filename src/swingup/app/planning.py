@@ -38,7 +38,7 @@ costs from 272 k to 2.2 M), so ``plan`` is a small multi-start:
 Measured on the ``bogdanov`` preset from hanging with N = 80 (2-core CPU): zeros and all
 three random guesses reach J = 272 313.65297 in 240-262 iLQR iterations (6e-10 above the
 IPOPT optimum 272 313.6528); the MPC seed with the preset's horizon 10 ends at 600 913
-(600 489 before session 5: its batched rollouts now round differently, see ``systems.trig``).
+(its batched rollouts round as ``systems.trig``'s polynomials do).
 The DDP polish reaches 272 313.652808 (the IPOPT optimum) in 2 iterations but costs a
 second compilation (~15 s), hence off by default.
 
@@ -260,8 +260,14 @@ def save_plan(result: PlanResult, out_dir: str | os.PathLike) -> Path:
 
     Files are written atomically; ``plan.json`` is written last.
     """
+    from swingup.app.output import (
+        prepare_output_dir,
+        write_figure,
+        write_json,
+        write_npz,
+        writing,
+    )
     from swingup.app.plots import plot_states
-    from swingup.app.runner import prepare_output_dir, write_figure, write_json, write_npz
 
     out = prepare_output_dir(out_dir)
     names = list(result.candidates)
@@ -280,7 +286,7 @@ def save_plan(result: PlanResult, out_dir: str | os.PathLike) -> Path:
         "max_abs_u": float(np.max(np.abs(result.controls))),
         **result.details,
     }
-    try:
+    with writing(out):
         write_npz(
             out / "plan.npz",
             {
@@ -303,8 +309,4 @@ def save_plan(result: PlanResult, out_dir: str | os.PathLike) -> Path:
         fig = plot_states(t, result.states, result.controls, errors, title=title, u_max=u_max)
         write_figure(out / "plan.png", fig)
         write_json(out / "plan.json", summary)
-    except OSError as err:
-        raise ConfigError(
-            f"cannot write to output directory {str(out)!r}: {err.strerror or err}"
-        ) from None
     return out

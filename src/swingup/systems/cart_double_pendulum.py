@@ -29,27 +29,18 @@ obeys ``dE/dt = u p_dot`` otherwise.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
 import jax
 import jax.numpy as jnp
 
-from swingup.errors import ConfigError
-from swingup.pytree import checked_dataclass, concrete
+from swingup.pytree import checked_dataclass
+from swingup.systems.mechanics import Link, check_positive, uniform_rod
 from swingup.systems.storing import stored
 from swingup.systems.trig import sincos
 
 PHYSICAL_PARAMETERS = ("m0", "m1", "m2", "L1", "L2", "g")
-
-
-def _check_positive(name: str, value) -> None:
-    """Raise a ConfigError for a concrete non-positive or non-finite parameter (batched,
-    array-valued parameters are checked by whoever built them)."""
-    v = concrete(value)
-    if v is not None and v.size == 1 and not (math.isfinite(v.item()) and v.item() > 0.0):
-        raise ConfigError(f"{name} must be a positive finite number, got {value!r}")
 
 
 def solve_sym3(a, b, c, d, e, f, r0, r1, r2):
@@ -97,13 +88,16 @@ class CartDoublePendulum:
     angle_indices: ClassVar[tuple[int, ...]] = (2, 4)
     position_indices: ClassVar[tuple[int, ...]] = (0, 2, 4)
     velocity_indices: ClassVar[tuple[int, ...]] = (1, 3, 5)
+    #: what the chain hangs from (``points``): a cart that moves along x (state 0)
+    base: ClassVar[str] = "cart"
 
     def __post_init__(self) -> None:
         for name in PHYSICAL_PARAMETERS:
-            _check_positive(name, getattr(self, name))
+            check_positive(name, getattr(self, name))
 
     # -- terms of eq. (2) ---------------------------------------------------------------
-    def _coefficients(self):
+    def coefficients(self):
+        """The constants (d1, ..., d6, f1, f2) of eq. (2) (module docstring: D and G)."""
         m0, m1, m2, L1, L2, g = (self.m0, self.m1, self.m2, self.L1, self.L2, self.g)
         d1 = m0 + m1 + m2
         d2 = (m1 / 2 + m2) * L1
@@ -125,9 +119,22 @@ class CartDoublePendulum:
             s1, c1, s2, c2 = stored(s1, c1, s2, c2)
         return (s1, c1), (s2, c2), (s1 * c2 - c1 * s2, c1 * c2 + s1 * s2)
 
+    def links(self) -> tuple[Link, Link]:
+        """The two uniform rods, from the cart out."""
+        return uniform_rod(self.m1, self.L1), uniform_rod(self.m2, self.L2)
+
+    def points(self, x: jax.Array) -> jax.Array:
+        """The chain as drawn, (3, 2) of (x, y) [m]: the pivot on the cart (p, 0), the joint
+        pivot + L1 (sin th1, cos th1), the tip joint + L2 (sin th2, cos th2)."""
+        x = jnp.asarray(x)
+        p, th1, th2 = x[0], x[2], x[4]
+        joint = jnp.stack([p + self.L1 * jnp.sin(th1), self.L1 * jnp.cos(th1)])
+        tip = joint + jnp.stack([self.L2 * jnp.sin(th2), self.L2 * jnp.cos(th2)])
+        return jnp.stack([jnp.stack([p, jnp.zeros_like(p)]), joint, tip])
+
     def mass_matrix(self, x: jax.Array) -> jax.Array:
         """D(q) of eq. (2), shape (3, 3), symmetric positive definite."""
-        d1, d2, d3, d4, d5, d6, _, _ = self._coefficients()
+        d1, d2, d3, d4, d5, d6, _, _ = self.coefficients()
         (_, c1), (_, c2), (_, c12) = self._trig(jnp.asarray(x))
         return jnp.array([[d1, d2 * c1, d3 * c2], [d2 * c1, d4, d5 * c12], [d3 * c2, d5 * c12, d6]])
 
@@ -143,7 +150,7 @@ class CartDoublePendulum:
         """
         x = jnp.asarray(x)
         force = jnp.reshape(jnp.asarray(u, dtype=x.dtype), (-1,))[0]
-        d1, d2, d3, d4, d5, d6, f1, f2 = self._coefficients()
+        d1, d2, d3, d4, d5, d6, f1, f2 = self.coefficients()
         th1_d, th2_d = x[3], x[5]
         (s1, c1), (s2, c2), (s12, c12) = self._trig(x, store=True)
         w1, w2 = th1_d**2, th2_d**2
@@ -158,7 +165,7 @@ class CartDoublePendulum:
         """Total mechanical energy E = 1/2 q_d^T D q_d + f1 cos th1 + f2 cos th2, in scalars
         (MPPI's energy shaping evaluates it per sample and step)."""
         x = jnp.asarray(x)
-        d1, d2, d3, d4, d5, d6, f1, f2 = self._coefficients()
+        d1, d2, d3, d4, d5, d6, f1, f2 = self.coefficients()
         (_, c1), (_, c2), (_, c12) = self._trig(x)
         p_d, w1, w2 = x[1], x[3], x[5]
         kinetic = 0.5 * (d1 * p_d**2 + d4 * w1**2 + d6 * w2**2) + (
