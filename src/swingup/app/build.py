@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import jax.numpy as jnp
 
 from swingup.app.config import SCALED, Config, estimated_parameters, validate
 from swingup.app.schema import values_for
-from swingup.control import DDPController, KalmanObserved, MPPIController, Observed
-from swingup.costs import TrackingCost
+from swingup.control import DDPController, KalmanObserved, LQRHandover, MPPIController, Observed
+from swingup.costs import EnergyShaped, TrackingCost, ValueTerminal, check_nonnegative
+from swingup.errors import ConfigError
 from swingup.plant import Friction, Plant, serial_chain_damping
 from swingup.problem import Problem
 from swingup.solvers.ddp import DDPSettings
+from swingup.solvers.lqr_terminal import configured_lqr
 from swingup.solvers.mppi import MPPISettings
 from swingup.systems import CartDoublePendulum, Discretization
 
@@ -70,77 +73,61 @@ def build_controller(config: Config) -> DDPController | MPPIController:
     """DDP (second order), iLQR (Gauss-Newton) or MPPI inside receding-horizon MPC."""
     validate(config)
     if config.controller == "mppi":
-        import dataclasses
-        import math
-
-        from swingup.control import LQRHandover
-        from swingup.costs import EnergyShaped, ValueTerminal, check_nonnegative
-        from swingup.errors import ConfigError
-        from swingup.solvers.lqr_terminal import configured_lqr
-
-        s = config.mppi
-        problem = build_problem(config, s.horizon or None)
-        if s.model_substeps < 0:
-            raise ConfigError(f"mppi.model_substeps must be >= 0, got {s.model_substeps}")
-        if s.model_substeps:
-            dynamics = dataclasses.replace(problem.dynamics, substeps=s.model_substeps)
-            problem = dataclasses.replace(problem, dynamics=dynamics)
-        for name in ("error_limit", "region_limit"):
-            limit = getattr(s, name)
-            if len(limit) != problem.state_dim or not all(v > 0 for v in limit):
-                raise ConfigError(f"mppi.{name} needs {problem.state_dim} positive numbers")
-        if s.energy_weight > 0.0 and not hasattr(
-            getattr(problem.dynamics, "system", None), "energy"
-        ):
-            raise ConfigError("mppi.energy_weight needs a model with an energy(x) method")
-        gain = value_matrix = error_limit = region_limit = None
-        if s.handover or s.value_weight > 0.0:
-            lqr = configured_lqr(problem, s.lqr_Q, s.lqr_R)
-            gain, value_matrix = lqr.K, lqr.P
-            if not all(math.isinf(v) for v in s.error_limit):
-                error_limit = jnp.asarray(s.error_limit, dtype=float)
-            if not all(math.isinf(v) for v in s.region_limit):
-                region_limit = jnp.asarray(s.region_limit, dtype=float)
-        settings = MPPISettings(
-            samples=s.samples,
-            iterations=s.iterations,
-            keep_nominal=s.keep_nominal,
-            relative_temperature=s.relative_temperature,
-            rollout_chunk=s.rollout_chunk,
-            dtype=s.dtype,
-            sigma=s.sigma,
-            temperature=s.temperature,
-            noise_smoothing=s.noise_smoothing,
-            sigma_decay=s.sigma_decay,
-            control_cost=s.control_cost,
-        )
-        check_nonnegative(
-            "MPPI",
-            cost_terminal_weight=s.cost_terminal_weight,
-            value_weight=s.value_weight,
-            handover_level=s.handover_level,
-            energy_weight=s.energy_weight,
-        )
-        cost, feedback = problem.cost, None
-        if value_matrix is not None or s.cost_terminal_weight != 1.0:
-            cost = ValueTerminal(
-                cost, value_matrix, s.value_weight, s.cost_terminal_weight, error_limit
-            )
-        if s.energy_weight > 0.0:
-            cost = EnergyShaped(cost, problem.dynamics.system, s.energy_weight)
-        if s.handover:
-            feedback = LQRHandover(gain, value_matrix, s.handover_level, error_limit, region_limit)
-        if s.threads > 1 and _has_observer(config):
-            raise ConfigError(
-                "mppi.threads > 1 runs only without a state observer (observer_noise 0 and "
-                "observer_gain 1): the observed controller's step is one program"
-            )
-        problem = dataclasses.replace(problem, cost=cost)
-        controller = MPPIController(problem, settings, threads=s.threads, feedback=feedback)
-        return _observed(config, controller)
+        return _observed(config, _mppi_controller(config))
     settings = ddp_settings(config, second_order=config.controller == "ddp")
     warm = values_for(config.ddp, DDPController)  # init_scale, warm_start
     return _observed(config, DDPController(build_problem(config), settings, **warm))
+
+
+def _mppi_controller(config: Config) -> MPPIController:
+    """MPPI with the config's recipe around it: its own horizon and model substeps, the
+    LQR at the target as terminal value (``ValueTerminal``) and hand-over
+    (``LQRHandover``), and the energy shaping (``EnergyShaped``)."""
+    s = config.mppi
+    problem = build_problem(config, s.horizon or None)
+    if s.model_substeps < 0:
+        raise ConfigError(f"mppi.model_substeps must be >= 0, got {s.model_substeps}")
+    if s.model_substeps:
+        dynamics = dataclasses.replace(problem.dynamics, substeps=s.model_substeps)
+        problem = dataclasses.replace(problem, dynamics=dynamics)
+    for name in ("error_limit", "region_limit"):
+        limit = getattr(s, name)
+        if len(limit) != problem.state_dim or not all(v > 0 for v in limit):
+            raise ConfigError(f"mppi.{name} needs {problem.state_dim} positive numbers")
+    if s.energy_weight > 0.0 and not hasattr(getattr(problem.dynamics, "system", None), "energy"):
+        raise ConfigError("mppi.energy_weight needs a model with an energy(x) method")
+    settings = MPPISettings(**values_for(s, MPPISettings))
+    check_nonnegative(
+        "MPPI",
+        cost_terminal_weight=s.cost_terminal_weight,
+        value_weight=s.value_weight,
+        handover_level=s.handover_level,
+        energy_weight=s.energy_weight,
+    )
+    gain = value_matrix = error_limit = region_limit = None
+    if s.handover or s.value_weight > 0.0:
+        lqr = configured_lqr(problem, s.lqr_Q, s.lqr_R)
+        gain, value_matrix = lqr.K, lqr.P
+        if not all(math.isinf(v) for v in s.error_limit):
+            error_limit = jnp.asarray(s.error_limit, dtype=float)
+        if not all(math.isinf(v) for v in s.region_limit):
+            region_limit = jnp.asarray(s.region_limit, dtype=float)
+    cost, feedback = problem.cost, None
+    if value_matrix is not None or s.cost_terminal_weight != 1.0:
+        cost = ValueTerminal(
+            cost, value_matrix, s.value_weight, s.cost_terminal_weight, error_limit
+        )
+    if s.energy_weight > 0.0:
+        cost = EnergyShaped(cost, problem.dynamics.system, s.energy_weight)
+    if s.handover:
+        feedback = LQRHandover(gain, value_matrix, s.handover_level, error_limit, region_limit)
+    if s.threads > 1 and _has_observer(config):
+        raise ConfigError(
+            "mppi.threads > 1 runs only without a state observer (observer_noise 0 and "
+            "observer_gain 1): the observed controller's step is one program"
+        )
+    problem = dataclasses.replace(problem, cost=cost)
+    return MPPIController(problem, settings, feedback=feedback, **values_for(s, MPPIController))
 
 
 def check(config: Config, plant: bool = True) -> Config:

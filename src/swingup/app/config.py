@@ -40,11 +40,13 @@ from swingup.app.schema import (
     section,
     setting,
 )
-from swingup.control import DDPController
+from swingup.app.schema import key as table_key
+from swingup.control import DDPController, MPPIController
 from swingup.costs import TrackingCost
 from swingup.errors import ConfigError
 from swingup.pytree import one_of, positive_int
 from swingup.solvers.ddp import DDPSettings
+from swingup.solvers.mppi import MPPISettings
 from swingup.systems import CartDoublePendulum, Discretization
 from swingup.systems.cart_double_pendulum import PHYSICAL_PARAMETERS
 from swingup.systems.integrators import INTEGRATORS
@@ -150,67 +152,81 @@ class PlantConfig:
     u_max: float = setting(math.inf, require(lambda v: v > 0, "must be positive (inf: no limit)"))
 
 
-@dataclass
+#: [mppi] keys that build MPPI's recipe around the algorithm (``swingup.app.build``): its
+#: horizon and model, the LQR terminal value and hand-over, and the energy shaping
+_MPPI_HORIZON = [
+    table_key("horizon", 0, require(lambda v: v >= 0, "must be >= 0 (0: the shared horizon)"))
+]
+_MPPI_RECIPE = [
+    table_key("cost_terminal_weight", 1.0),
+    table_key("value_weight", 0.0),
+    table_key("handover", False),
+    table_key("handover_level", 0.0),
+    table_key("energy_weight", 0.0),
+    table_key("lqr_Q", [0.0] * 6),
+    table_key("lqr_R", 0.0),
+    table_key("error_limit", [math.inf] * 6),
+    table_key("region_limit", [math.inf] * 6),
+    table_key("model_substeps", 0),
+]
+
+
+@section(
+    placed(
+        placed(
+            placed(
+                keys_of(
+                    MPPISettings,
+                    rules={
+                        **dict.fromkeys(("sigma", "temperature"), positive),
+                        **dict.fromkeys(("samples", "iterations"), positive_int),
+                        "rollout_chunk": require(
+                            lambda v: v >= 0,
+                            "must be 0 (chosen for the backend) or a positive integer",
+                        ),
+                        "dtype": one_of(*MPPI_DTYPES),
+                        "noise_smoothing": require(
+                            lambda v: (0 <= v) & (v < 1), "must be in [0, 1)"
+                        ),
+                    },
+                ),
+                _MPPI_HORIZON,
+                before="control_cost",
+            ),
+            _MPPI_RECIPE,
+            before="rollout_chunk",
+        ),
+        keys_of(MPPIController, only=("threads",), rules={"threads": positive_int}),
+        before="dtype",
+    ),
+    validated_by=(MPPISettings,),
+)
 class MPPIConfig:
-    """MPPI sampling settings (see ``swingup.solvers.mppi``); ``horizon`` 0 = shared.
+    """MPPI's settings: the algorithm's (``MPPISettings``, see ``swingup.solvers.mppi``),
+    ``threads`` (``MPPIController``), and the recipe the build puts around them;
+    ``horizon`` 0 = shared.
 
     ``control_cost`` scales the information-theoretic control term (1 = the paper's form).
     ``value_weight`` > 0 adds the Riccati value ``dx^T P dx`` of the LQR at the target to
-    the terminal cost (``cost_terminal_weight`` scales the cost's own terminal term);
-    ``handover`` lets that LQR (``u = clip(-K dx)``) act wherever ``dx^T P dx <
-    handover_level``, at the current state and inside the sampled rollouts.  The LQR is
-    computed from the model's linearisation and the cost's Hessian at the target, unless
-    ``lqr_Q`` (all zero: from the cost) or ``lqr_R`` (0: from the cost) replace them.
-    Value and LQR see the error to the target clipped to ``+-error_limit`` (inf: none);
-    the region test alone clips it to ``+-region_limit`` (inf: none), for directions in
-    which the LQR tolerates large errors (a displaced or moving cart).
-    ``energy_weight`` > 0 adds ``energy_weight * (E(x) - E(x*))^2`` to MPPI's running cost.
-    ``model_substeps`` > 0 gives MPPI's internal model its own number of integrator
-    substeps (0 = the model's).  ``threads`` > 1 rolls the blocks of samples out on that
-    many host threads in the real-time step (``swingup.control.threaded``; the same
-    controls up to rounding, faster only where the rollouts take ~1 ms, e.g. K = 4096 at
-    H = 50).  It needs more than one block (K > ``rollout_chunk``, 256 on a CPU; else one
-    thread runs), and the scanned loops (``simulate``, ``swingup sweep``) stay one program.
-    ``dtype`` "float32" samples, rolls out and weighs in single precision (faster; the
-    plan and the state stay float64).
+    the terminal cost (``cost_terminal_weight`` scales the cost's own terminal term;
+    ``swingup.costs.ValueTerminal``); ``handover`` lets that LQR (``u = clip(-K dx)``) act
+    wherever ``dx^T P dx < handover_level``, at the current state and inside the sampled
+    rollouts (``swingup.control.handover.LQRHandover``).  The LQR is computed from the
+    model's linearisation and the cost's Hessian at the target, unless ``lqr_Q`` (all
+    zero: from the cost) or ``lqr_R`` (0: from the cost) replace them.  Value and LQR see
+    the error to the target clipped to ``+-error_limit`` (inf: none); the region test alone
+    clips it to ``+-region_limit`` (inf: none), for directions in which the LQR tolerates
+    large errors (a displaced or moving cart).  ``energy_weight`` > 0 adds
+    ``energy_weight * (E(x) - E(x*))^2`` to MPPI's running cost
+    (``swingup.costs.EnergyShaped``).  ``model_substeps`` > 0 gives MPPI's internal model
+    its own number of integrator substeps (0 = the model's).  ``threads`` > 1 rolls the
+    blocks of samples out on that many host threads in the real-time step
+    (``swingup.control.threaded``; the same controls up to rounding, faster only where the
+    rollouts take ~1 ms, e.g. K = 4096 at H = 50).  It needs more than one block (K >
+    ``rollout_chunk``, 256 on a CPU; else one thread runs), and the scanned loops
+    (``simulate``, ``swingup sweep``) stay one program.  ``dtype`` "float32" samples, rolls
+    out and weighs in single precision (faster; the plan and the state stay float64).
     """
-
-    samples: int = 100
-    sigma: float = 80.0
-    temperature: float = 0.1
-    iterations: int = 1
-    keep_nominal: bool = False
-    relative_temperature: bool = False
-    noise_smoothing: float = 0.0
-    sigma_decay: float = 1.0
-    horizon: int = 0
-    control_cost: float = 1.0
-    cost_terminal_weight: float = 1.0
-    value_weight: float = 0.0
-    handover: bool = False
-    handover_level: float = 0.0
-    energy_weight: float = 0.0
-    lqr_Q: list[float] = field(default_factory=lambda: [0.0] * 6)
-    lqr_R: float = 0.0
-    error_limit: list[float] = field(default_factory=lambda: [math.inf] * 6)
-    region_limit: list[float] = field(default_factory=lambda: [math.inf] * 6)
-    model_substeps: int = 0
-    rollout_chunk: int = 0  # samples per block, 0: 256 on a CPU, all on a GPU (speed only)
-    threads: int = 1  # host threads for the blocks in the real-time step (speed only)
-    dtype: str = "float64"  # of the samples and rollouts: "float64" or "float32"
-
-
-#: [mppi] stays the app's own table until the MPPI recipe's new classes are its schema
-MPPIConfig.key_rules = {
-    **dict.fromkeys(("sigma", "temperature"), positive),
-    **dict.fromkeys(("samples", "iterations", "threads"), positive_int),
-    "rollout_chunk": require(
-        lambda v: v >= 0, "must be 0 (chosen for the backend) or a positive integer"
-    ),
-    "horizon": require(lambda v: v >= 0, "must be >= 0 (0: the shared horizon)"),
-    "dtype": one_of(*MPPI_DTYPES),
-    "noise_smoothing": require(lambda v: (0 <= v) & (v < 1), "must be in [0, 1)"),
-}
 
 
 def _seed_rule(value, name: str):

@@ -85,22 +85,23 @@ class MPPISettings:
     """The algorithm's settings (module docstring); shapes and switches static, everything
     else traced data.
 
-    The samples are rolled out in blocks of ``rollout_chunk`` (``mppi_noise.block_shape``),
+    The fields are in the order of the ``[mppi]`` config table, which they define
+    (``swingup.app.config``).  The samples are rolled out in blocks of ``rollout_chunk`` (``mppi_noise.block_shape``),
     one block after another; the block size changes the speed only, and 0 picks it for the
     backend (``mppi_noise.CPU_BLOCK`` samples on a CPU, all K on a GPU).
     """
 
     samples: int = field(default=100, metadata=dict(static=True))
+    sigma: float = 80.0
+    temperature: float = 0.1
     iterations: int = field(default=1, metadata=dict(static=True))
     keep_nominal: bool = field(default=False, metadata=dict(static=True))
     relative_temperature: bool = field(default=False, metadata=dict(static=True))
-    dtype: str = field(default="float64", metadata=dict(static=True))
-    rollout_chunk: int = field(default=0, metadata=dict(static=True))
-    sigma: float = 80.0
-    temperature: float = 0.1
     noise_smoothing: float = 0.0
     sigma_decay: float = 1.0
     control_cost: float = 1.0
+    rollout_chunk: int = field(default=0, metadata=dict(static=True))
+    dtype: str = field(default="float64", metadata=dict(static=True))
 
     def __post_init__(self) -> None:
         for name in ("samples", "iterations"):
