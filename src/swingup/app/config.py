@@ -32,6 +32,7 @@ import numpy as np
 
 from swingup.app.schema import (
     check,
+    coerce,
     keys_of,
     non_negative,
     placed,
@@ -287,7 +288,7 @@ class Config:
 
 
 def jsonable(value):
-    """``value`` with every infinite float written as "inf" or "-inf" (which ``_coerce``
+    """``value`` with every infinite float written as "inf" or "-inf" (which ``schema.coerce``
     reads back), so that JSON keeps an unbounded limit."""
     if isinstance(value, dict):
         return {k: jsonable(v) for k, v in value.items()}
@@ -296,50 +297,6 @@ def jsonable(value):
     if isinstance(value, float) and math.isinf(value):
         return "inf" if value > 0 else "-inf"
     return value
-
-
-def _coerce(name: str, current: Any, value: Any) -> Any:
-    """Convert ``value`` (from TOML, JSON or a CLI string) to the type of ``current``."""
-    try:
-        if isinstance(value, bool) and not isinstance(current, bool):
-            raise ValueError  # TOML's true is not the number 1
-        if isinstance(current, bool):
-            if isinstance(value, str):
-                if value.lower() not in ("true", "false", "1", "0"):
-                    raise ValueError
-                return value.lower() in ("true", "1")
-            if isinstance(value, bool | np.bool_) or (
-                isinstance(value, int | np.integer) and value in (0, 1)
-            ):
-                return bool(value)
-            raise ValueError  # 5 is not a bool
-        if isinstance(current, int):
-            if isinstance(value, float) and not value.is_integer():
-                raise ValueError
-            return int(value)
-        if isinstance(current, float):
-            return float(value)
-        if isinstance(current, list):
-            items = value.split(",") if isinstance(value, str) else list(value)
-            if any(isinstance(v, bool) for v in items):
-                raise ValueError
-            items = [float(v) for v in items]
-            if len(items) != len(current):
-                raise ConfigError(
-                    f"{name} needs {len(current)} comma-separated numbers, got {len(items)}"
-                )
-            return items
-        if isinstance(current, str):
-            if isinstance(value, list) and all(isinstance(v, str) for v in value):
-                return ",".join(value)  # a TOML list of names, e.g. observer_parameters
-            return str(value)
-    except ConfigError:
-        raise
-    except (TypeError, ValueError):
-        kind = {"bool": "a bool", "int": "an integer", "float": "a number", "str": "a string"}
-        kind = kind.get(type(current).__name__, "a list of numbers")
-        raise ConfigError(f"{name} must be {kind}, got {value!r}") from None
-    raise ConfigError(f"{name} cannot be set")  # pragma: no cover - sections handled above
 
 
 def apply_overrides(config: Config, overrides: dict[str, Any], prefix: str = "") -> Config:
@@ -364,7 +321,7 @@ def apply_overrides(config: Config, overrides: dict[str, Any], prefix: str = "")
         elif rest:
             raise ConfigError(f"unknown config key {path + '.' + rest!r}: {path} has no sub-keys")
         else:
-            setattr(config, section, _coerce(path, current, value))
+            setattr(config, section, coerce(path, current, value))
     return config
 
 

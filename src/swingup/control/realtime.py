@@ -22,7 +22,7 @@ a plain ``jax.jit`` call of ``controller.step`` took 0.27-0.44 ms (profiled with
   still runs, only slower), and loop-invariant code motion is off for this program so
   nothing is hoisted back out.  The executor sees at most a couple of kernels and runs
   them in order on the calling thread;
-- dispatch is synchronous (``import swingup`` turns JAX's asynchronous CPU dispatch off);
+- dispatch is synchronous (``swingup.configure()`` turns JAX's asynchronous CPU dispatch off);
 - the controller is closed over, so its parameters are compile-time constants (XLA
   folds them: DDP's warm step 0.155 -> 0.11 ms against passing them in), and what the
   step carries from one call to the next -- last control, step info, controller state

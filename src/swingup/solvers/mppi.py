@@ -86,9 +86,10 @@ class MPPISettings:
     else traced data.
 
     The fields are in the order of the ``[mppi]`` config table, which they define
-    (``swingup.app.config``).  The samples are rolled out in blocks of ``rollout_chunk`` (``mppi_noise.block_shape``),
-    one block after another; the block size changes the speed only, and 0 picks it for the
-    backend (``mppi_noise.CPU_BLOCK`` samples on a CPU, all K on a GPU).
+    (``swingup.app.config``).  The samples are rolled out in blocks of ``rollout_chunk``
+    (``mppi_noise.block_shape``), one block after another; the block size changes the speed
+    only, and 0 picks it for the backend (``mppi_noise.CPU_BLOCK`` samples on a CPU, all K
+    on a GPU).
     """
 
     samples: int = field(default=100, metadata=dict(static=True))
