@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swingup.app.build import build_controller, build_plant
-from swingup.app.config import Config, validate
+from swingup.app.config import Config
 from swingup.app.output import prepare_output_dir, write_figure, write_json, write_npz, writing
 from swingup.metrics import episode_metrics, goal_error
 from swingup.sim import ClosedLoop, simulate_timed
@@ -125,8 +125,7 @@ def run(config: Config, progress: Progress | None = None) -> RunResult:
     ``progress(done, total)`` is called after each step (``done`` = 1..total).  The PRNG
     key is ``jax.random.key(config.seed)``.  Raises ``ConfigError`` for invalid settings.
     """
-    validate(config)
-    controller = build_controller(config)
+    controller = build_controller(config)  # validates the config first
     plant = build_plant(config)
     x0 = jnp.asarray(config.x0, dtype=float)
     on_step = None
