@@ -697,7 +697,7 @@ def _equations(jaxpr):
 def test_a_float32_solve_computes_nothing_per_sample_in_float64():
     """The `default` preset's MPPI (hand-over LQR, energy shaping, value terminal) in
     float32: no per-sample array is float64 (a float64 target widened every sample's error,
-    value and region test before session 19)."""
+    value and region test once)."""
     config = apply_overrides(get_preset("default"), {"controller": "mppi", "mppi.dtype": "float32"})
     c = build_controller(config)  # the config key reaches the settings
     assert c.settings.dtype == "float32"

@@ -76,7 +76,7 @@ def test_default_preset_swings_up_from_random_states(controller):
     """Success as in ``swingup sweep``: the goal held over (at least) the last 40 steps
     and the cart back within 5 cm.  Not "held from the first entry": a swing can pass
     through the goal region on its way and come back, and which starts do so moves with
-    rounding (session 12: 2 of these 12 DDP episodes after a change to the model's
+    rounding (2 of these 12 DDP episodes once moved with a change to the model's
     rounding, both ending at the goal; a 200-start sweep gave 199/200 before and after)."""
     rng = np.random.default_rng(7)
     n = 12

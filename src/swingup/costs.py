@@ -64,7 +64,7 @@ def state_error(x: jax.Array, target: jax.Array, angle_indices: tuple[int, ...])
     multiple of 2 pi).  Through the entries, every cost gradient and Hessian of a solver
     carried the wraps' floors and selects and a slice, a stack and their transposes per
     entry: the ``default`` iLQR step's one kernel took 1.39 instead of 1.00 s to compile
-    (benchmarks/RESULTS.md, session 18)."""
+    (the development CPU)."""
     e = x - target
     if not angle_indices:
         return e

@@ -49,7 +49,7 @@ def build_cost(config: Config) -> TrackingCost:
     """The config's tracking cost.  All-zero ``angle_cos`` weights (the ``paper`` and
     ``bogdanov`` presets) build no angle feature at all (``angle_cos=None``): its cosines
     would still be computed, two per sample and step in MPPI's rollouts (K = 4096,
-    H = 50: 1.7 -> 1.5 ms, benchmarks/RESULTS.md).  A sweep over these weights that
+    H = 50: 1.7 -> 1.5 ms).  A sweep over these weights that
     includes zero therefore compiles that cell's program apart."""
     weights = values_for(config.cost, TrackingCost)
     weights = {k: jnp.asarray(v) if isinstance(v, list) else v for k, v in weights.items()}

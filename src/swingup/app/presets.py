@@ -60,7 +60,7 @@ def default() -> Config:
       exactly at the hanging equilibrium with zero controls the gradient vanishes by
       symmetry and the solver would never leave it.  Full DDP's tensor term is the
       batched F_zz: with RK4 x 2 the in-sweep Hessian makes the median step faster
-      (session 17: 1.4 against 2.2-2.3 ms) but compiles 2 s longer (6.0 against
+      (1.4 against 2.2-2.3 ms) but compiles 2 s longer (6.0 against
       3.5-3.8 s), 2 ms is far inside the 50 ms control period, and the robustness
       sweeps were run with the batched tensor (``--set ddp.tensor=in_sweep`` for the
       faster step).
@@ -132,7 +132,7 @@ def gymnasium() -> Config:
     and the rail, a joint limit at +-1 m.  The actuator (gear 500, ctrl in [-1, 1]) gives
     |u| <= 500 N; a cart wall cost beyond 0.7 m keeps the cart off the rail's ends.  iLQR
     is the controller: from hanging it swings up by step 70 and holds, with the cart back
-    near 0 (DDP holds too, from step 171, its cart 0.57 m out, in session 22; MPPI with the
+    near 0 (DDP holds too, from step 171, its cart 0.57 m out; MPPI with the
     ``default`` sampling, sized for a 1.2 kg pendulum, does not swing this 19 kg one up).
     """
     config = default()

@@ -2,7 +2,7 @@
 
 At the ``paper`` settings the arithmetic of a warm iLQR step is 20-40 us on this CPU, but
 a plain ``jax.jit`` call of ``controller.step`` took 0.27-0.44 ms (profiled with
-``jax.profiler``, benchmarks/RESULTS.md).  The rest went to three per-call costs:
+``jax.profiler``).  The rest went to three per-call costs:
 
 1. Thread hand-offs.  With asynchronous dispatch the call returns at once, a worker
    thread runs the program, and ``block_until_ready`` sleeps on a futex until it is

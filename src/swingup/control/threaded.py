@@ -21,7 +21,7 @@ the hand-over region (4e-12 N; XLA compiles that path into another program), and
 the region test itself for a state on its boundary.  A closed loop can amplify such
 differences (0.27 N after 100 steps in one check).  K = 4096,
 H = 50, float32 on two cores: 0.65x the time of one thread, K = 1024 0.99x
-(benchmarks/RESULTS.md, session 15).
+(the development CPU).
 
 A step costs ``iterations`` x (one call per part, at once, + one call), one call more with
 a ``feedback`` (the region test, as the one-program step skips the sampling inside the

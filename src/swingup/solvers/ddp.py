@@ -24,8 +24,8 @@ them (``DDPSettings.tensor``):
   directions, through the substeps by the chain rule: ``swingup.solvers.derivatives``),
   contracted with V'_x inside it.  More arithmetic, but a smaller program: for an
   expensive model it compiles much faster (the `default` preset's RK4 with 2 substeps:
-  7.6 s against 16 s, for 3.0 against 1.5 ms per step, session 10; with RK4 differentiated
-  through its stage loop, 3.5-3.8 s against 6.0 s for 2.2-2.3 against 1.4 ms, session 17).
+  7.6 s against 16 s, for 3.0 against 1.5 ms per step; with RK4 differentiated through
+  its stage loop, 3.5-3.8 s against 6.0 s for 2.2-2.3 against 1.4 ms).
 
 Regularisation (paper eq. 12; schedule of Tassa, Erez & Todorov 2012): mu1 is added to
 V'_xx inside Q_uu and Q_ux, mu2 to Q_uu.  Both grow by the factor Delta when Q_uu is not
@@ -74,7 +74,7 @@ TENSOR_METHODS = ("in_sweep", "batched")
 #: them (each ``x[i]`` of a batch of tangents is a slice and a reshape), so the pipeline
 #: ran to its 25-round cap and 11 more rounds after scatter expansion: 0.8 of the 1.1 s of
 #: HLO passes of DDP `paper`'s step, for a step no faster.  For iLQR (the same controller
-#: class) it made no measurable difference either way (benchmarks/RESULTS.md, session 10).
+#: class) it made no measurable difference either way.
 XLA_DISABLED_PASSES = ("reshape-mover",)
 
 #: Backward passes an iteration tries at most.  Validated settings reach mu_max long

@@ -178,7 +178,7 @@ def rollout_costs(
     components (RK4's stages, an LQR feedback, a value term): the `default` preset's MPPI
     spent ~20 % of its step in such loops, and its swing-up steps took 0.81x the time
     state-major (the `paper` preset's semi-implicit Euler steps had no permutes and are
-    unchanged, session 13).
+    unchanged).
 
     The samples are formed inside the scan: XLA:CPU fuses cheap producers into each of
     their consumers, and noise read outside a loop would be drawn again, hash and all, for
@@ -221,7 +221,7 @@ def block_rollouts(
     outgrow the L1 cache at K ~ 1000, and chunks of 128-512 made MPPI K = 1024 and 4096
     (H = 50, float32) twice as fast on the development CPU.  Time-major blocks: each step of the
     scan reads a contiguous row of noise, where the sample layout (K, H, m) needed a
-    transpose of every block, in and out (benchmarks/RESULTS.md)."""
+    transpose of every block, in and out."""
 
     def block(e):
         return rollout_costs(problem, x0, us, e, control_weights, feedback)

@@ -91,7 +91,7 @@ def _smoothed_normal(
     is then stored once.  Folded away, the branch left the draw fused into the scan, which
     drew again at every time step: the `default` preset's draw (K = 256, H = 15, float64)
     took 0.105 instead of 0.032 ms.  For beta = 0 the branch would cost instead: K = 1024,
-    H = 50 float32 0.30 against 0.12 ms (session 13)."""
+    H = 50 float32 0.30 against 0.12 ms."""
     counters = _counters(samples, shape, first_block)
     white = threefry.normal_at(threefry.key_words(key), counters, dtype)
 
@@ -130,7 +130,7 @@ def block_noise(
     The draw is one vectorised loop: the written-out hash needs no temporaries.  (Drawn
     in chunks inside ``lax.map``, the loop writes each chunk into the result in place, and
     XLA:CPU does not vectorise such in-place loops: ``lax.erf_inv`` cost 6 ns per number
-    there against 1.8 ns in session 7, benchmarks/RESULTS.md.)"""
+    there against 1.8 ns in one flat loop.)"""
     sigma = jnp.asarray(sigma)
     if sigma.ndim != 1:
         raise ValueError(f"block_noise: sigma must have shape (m,), got {sigma.shape}")
