@@ -38,14 +38,20 @@ def worker(core: str, first: int, cases: list[str]) -> None:
     import jax.numpy as jnp
 
     import swingup
-    from swingup.app import bench
-    from swingup.app.config import apply_overrides
+
+    try:
+        from swingup.app import bench, build_controller, build_plant, get_preset
+        from swingup.app.config import apply_overrides
+    except ModuleNotFoundError:  # the single-package tree
+        from swingup.config import apply_overrides
+        from swingup.experiments import build_controller, build_plant, get_preset
+
+        from swingup import bench
 
     try:
         from swingup.control.realtime import compile_step
     except ImportError:  # a tree whose realtime module has no compile_step
         from swingup.control.realtime import CompiledStep as compile_step
-    from swingup.app import build_controller, build_plant, get_preset
     from swingup.sim import simulate_timed
 
     src = os.environ["PYTHONPATH"]
