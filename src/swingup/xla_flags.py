@@ -80,6 +80,7 @@ def without_ynn_reductions(flags: str) -> str:
 
 
 def enabled() -> bool:
+    """Whether swingup's XLA defaults apply (``SWINGUP_XLA_DEFAULTS`` is not ``0``)."""
     return os.environ.get("SWINGUP_XLA_DEFAULTS", "1") != "0"
 
 
