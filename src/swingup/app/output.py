@@ -4,7 +4,7 @@ when a command fails before writing anything into them.
     with output_dir(out, default_dir("plan")) as folder:  # out, else a new runs/plan-TIME
         write_json(folder / "plan.json", summary)          # plan.json, or nothing at all
 
-Every file is written to a temporary name ``.NAME.XXXX.part`` in its folder, flushed to
+Every file is written to a temporary name ``.NAME.<random>.part`` in its folder, flushed to
 disk and then renamed over ``NAME`` (``os.replace``, atomic on one file system), so an
 interrupted write never leaves a truncated file under a final name.  A folder is checked
 (created, and writable by a probe file) before a long computation, not after it.  An
