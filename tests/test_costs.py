@@ -12,7 +12,8 @@ from conftest import PAPER_Q, PAPER_R
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from swingup.costs import TrackingCost, state_error, wrap_angle
+from swingup.angles import state_error, wrap_angle
+from swingup.costs import TrackingCost
 
 angles = st.floats(min_value=-1e4, max_value=1e4, allow_nan=False, allow_infinity=False)
 

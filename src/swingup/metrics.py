@@ -29,7 +29,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.costs import state_error
+from swingup.angles import state_error
 from swingup.errors import ConfigError
 from swingup.systems.cart_double_pendulum import CartDoublePendulum
 

@@ -29,6 +29,7 @@ pendubot, ``swingup.systems.pendubot``).  Energy ``E = 1/2 q_dot^T M q_dot + V``
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -39,6 +40,7 @@ from swingup.errors import ConfigError
 from swingup.pytree import checked_dataclass
 from swingup.systems.mechanics import Link, check_positive, solve_spd
 from swingup.systems.trig import sincos
+from swingup.task import Task
 
 PARAMETERS = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2", "g", "l2")
 
@@ -76,6 +78,12 @@ class Acrobot:
             raise ConfigError(f"actuated must be 0 (shoulder) or 1 (elbow), got {self.actuated!r}")
         for name in PARAMETERS:
             check_positive(name, getattr(self, name))
+
+    @property
+    def task(self) -> Task:
+        """Both links upright, goal error weighing th1 and th2 by 1 and their rates by 0.1,
+        below 0.2, from hanging ``(pi, 0, 0, 0)`` (th2 is relative: straight)."""
+        return Task.for_system(self, hanging=(math.pi, 0.0, 0.0, 0.0))
 
     def links(self) -> tuple[Link, Link]:
         """Link 1 (pivot to elbow) and link 2 (elbow to tip)."""

@@ -39,6 +39,7 @@ from swingup.pytree import checked_dataclass
 from swingup.systems.mechanics import Link, check_positive, uniform_rod
 from swingup.systems.storing import stored
 from swingup.systems.trig import sincos
+from swingup.task import Task
 
 PHYSICAL_PARAMETERS = ("m0", "m1", "m2", "L1", "L2", "g")
 
@@ -118,6 +119,12 @@ class CartDoublePendulum:
         if store:
             s1, c1, s2, c2 = stored(s1, c1, s2, c2)
         return (s1, c1), (s2, c2), (s1 * c2 - c1 * s2, c1 * c2 + s1 * s2)
+
+    @property
+    def task(self) -> Task:
+        """The paper's: upright, goal error with W = diag(0, 0, 1, 0.1, 1, 0.1) below 0.2,
+        from hanging ``(0, 0, pi, 0, pi, 0)``; the cart is state 0."""
+        return Task.for_system(self, cart_index=0)
 
     def links(self) -> tuple[Link, Link]:
         """The two uniform rods, from the cart out."""

@@ -39,7 +39,8 @@ unrolled Cholesky factorisation (``mechanics.solve_spd``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import jax
@@ -49,6 +50,7 @@ from swingup.errors import ConfigError
 from swingup.pytree import checked_dataclass
 from swingup.systems.mechanics import Link, check_positive, solve_spd, uniform_rod
 from swingup.systems.trig import sincos
+from swingup.task import Task
 
 
 @checked_dataclass
@@ -64,6 +66,9 @@ class CartPendulum:
     masses: tuple = (0.1, 0.1)
     lengths: tuple = (0.5, 0.5)
     g: float = 9.81
+    #: half-length [m] of the rail the cart runs on (inf: unbounded); a cart beyond it has
+    #: left the rig (``Task.track``)
+    track: float = field(default=math.inf, metadata=dict(static=True))
     control_dim: ClassVar[int] = 1
     #: what the chain hangs from (``points``): a cart that moves along x (state 0)
     base: ClassVar[str] = "cart"
@@ -79,6 +84,8 @@ class CartPendulum:
         object.__setattr__(self, "lengths", lengths)
         check_positive("m0", self.m0)
         check_positive("g", self.g)
+        if not self.track > 0:
+            raise ConfigError(f"track must be positive (inf: no rail ends), got {self.track!r}")
         for i, (m, L) in enumerate(zip(masses, lengths, strict=True), start=1):
             check_positive(f"rod {i}'s mass", m)
             check_positive(f"rod {i}'s length", L)
@@ -111,6 +118,13 @@ class CartPendulum:
     @property
     def velocity_indices(self) -> tuple[int, ...]:
         return tuple(range(1, self.state_dim, 2))
+
+    @property
+    def task(self) -> Task:
+        """Upright, goal error weighing each angle by 1 and its rate by 0.1, below 0.2,
+        from hanging (every th_i = pi); the cart is state 0, on a rail of half-length
+        ``track``."""
+        return Task.for_system(self, cart_index=0, track=self.track)
 
     def links(self) -> tuple[Link, ...]:
         """The N uniform rods, from the cart out."""

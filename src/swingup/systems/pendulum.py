@@ -29,6 +29,7 @@ import jax.numpy as jnp
 from swingup.pytree import checked_dataclass
 from swingup.systems.mechanics import Link, check_positive, uniform_rod
 from swingup.systems.trig import sincos
+from swingup.task import Task
 
 
 @checked_dataclass
@@ -55,6 +56,11 @@ class Pendulum:
     def __post_init__(self) -> None:
         for name in ("m", "l", "g"):
             check_positive(name, getattr(self, name))
+
+    @property
+    def task(self) -> Task:
+        """Upright, goal error sqrt(th^2 + (0.1 th_dot)^2) below 0.2, from hanging (pi, 0)."""
+        return Task.for_system(self)
 
     def links(self) -> tuple[Link]:
         """The one uniform rod."""
