@@ -19,12 +19,12 @@ from swingup.app.config import Config, apply_overrides
 from swingup.app.presets import get_preset
 from swingup.app.runner import (
     RUN_FILES,
-    STATE_NAMES,
     RunResult,
     compute_metrics,
     run,
 )
 from swingup.errors import ConfigError
+from swingup.systems import CartDoublePendulum
 
 METRIC_KEYS = (
     "steps_to_goal",
@@ -137,7 +137,7 @@ def test_to_pandas_one_row_per_state(result):
     pd = pytest.importorskip("pandas")
     frame = result.to_pandas()
     assert isinstance(frame, pd.DataFrame) and len(frame) == 6
-    assert list(frame.columns[:7]) == ["t", *STATE_NAMES]
+    assert list(frame.columns[:7]) == ["t", *CartDoublePendulum.state_names]
     assert {"u", "goal_error", "solve_time", "iterations", "status"} <= set(frame.columns)
 
 
@@ -145,7 +145,9 @@ def test_to_pandas_holds_the_same_numbers_as_trajectory_npz(result, tmp_path):
     pytest.importorskip("pandas")
     frame = result.to_pandas()
     with np.load(result.save(tmp_path / "run") / "trajectory.npz") as z:
-        np.testing.assert_array_equal(frame[list(STATE_NAMES)].to_numpy(), z["states"])
+        np.testing.assert_array_equal(
+            frame[list(CartDoublePendulum.state_names)].to_numpy(), z["states"]
+        )
         np.testing.assert_array_equal(frame["t"], z["t"])
         np.testing.assert_array_equal(frame["u"].to_numpy()[:-1], z["controls"][:, 0])
         np.testing.assert_array_equal(frame["goal_error"], z["goal_error"])

@@ -12,6 +12,7 @@ from conftest import assert_markdown_tables_are_rectangular
 from typer.testing import CliRunner
 
 from swingup.app import get_preset
+from swingup.app.build import build_model
 from swingup.app.cli import app
 from swingup.app.config import apply_overrides
 from swingup.app.sweep import SweepSpec, run_sweep
@@ -54,6 +55,32 @@ def test_episode_draws_are_in_range_and_common_to_all_cells():
     assert np.all(np.abs(x[:, 0]) <= 0.5) and np.all(x[:, 1] == 0.0)
     assert np.ptp(x[:, 2]) > 6.0  # the whole circle
     np.testing.assert_array_equal(draw_episode(spec, 7)[0], draw_episode(_spec(), 7)[0])
+
+
+def test_the_cart_double_pendulums_draws_are_those_of_its_published_sweeps():
+    spec = _spec()
+    for i in range(20):  # the order of draws that benchmarks/robustness/ was made with
+        rng = np.random.default_rng([spec.seed, i])
+        x0 = np.zeros(6)
+        x0[0] = rng.uniform(-spec.cart_range, spec.cart_range)
+        x0[2], x0[4] = rng.uniform(-np.pi, np.pi, 2)
+        x0[3], x0[5] = rng.uniform(-spec.rate_range, spec.rate_range, 2)
+        drawn, mismatch = draw_episode(spec, i)
+        np.testing.assert_array_equal(drawn, x0)
+        np.testing.assert_array_equal(mismatch, rng.uniform(-1.0, 1.0, 5))
+
+
+@pytest.mark.parametrize("system", ["cart-pole", "acrobot", "pendulum", "cart-triple-pendulum"])
+def test_every_system_draws_its_own_random_starts(system):
+    base = get_preset(system)
+    spec = SweepSpec(base=base.to_dict(), episodes=4, seed=3)
+    task = build_model(base).task
+    x0, mismatch = draw_episode(spec, 2)
+    assert x0.shape == (task.state_dim,) and len(mismatch) == len(base.plant.scale)
+    assert np.all(np.abs(x0[list(task.angle_indices)]) <= np.pi)
+    assert np.all(np.abs(x0[list(task.rate_indices)]) <= spec.rate_range)
+    if task.cart_index is not None:
+        assert abs(x0[task.cart_index]) <= spec.cart_range
 
 
 def test_sweep_writes_rows_summary_plots_and_resumes(tmp_path):

@@ -1,64 +1,70 @@
 """Episode metrics, including the paper's goal error (section III), and the one test of
-success.
+success, for any system that describes its task (``swingup.task.Task``).
 
-Goal error of a state: wrap the angle errors to [-pi, pi), weight the error by
-W = diag(0, 0, 1, 0.1, 1, 0.1) and take the Euclidean norm, ||W (x - x*)||_2.  A state is
-*at the goal* when its goal error is below the threshold (0.2), and the cart within a
-tolerance where one is asked for (``at_goal``).  An episode *reaches* the goal at the
-first step whose state is at the goal, and *stays* if every later state is at it as well.
+Goal error of a state: wrap the angle errors to [-pi, pi), weight the error by the task's
+W and take the Euclidean norm, ||W (x - x*)||_2; for the cart double pendulum (the
+default task here) W = diag(0, 0, 1, 0.1, 1, 0.1).  A state is *at the goal* when its
+goal error is below the threshold (0.2), and the cart within a tolerance where one is
+asked for (``at_goal``).  An episode *reaches* the goal at the first step whose state is
+at the goal, and *stays* if every later state is at it as well.
 
 Success of an episode (``episode_outcome``), with the criteria as parameters: threshold,
 ``hold_steps``, ``cart_tolerance`` and, for an episode with an impulse, ``impulse_step``.
 The episode succeeds when its states are finite, the goal error is below the threshold
 from some step on to the end for at least the last ``hold_steps`` steps (reached and
-held), and the final cart position is within ``cart_tolerance``.  With an impulse at step
-k_imp the state must be at the goal at k_imp and reach and hold it again after it
-("recovered").  Failure causes (``CAUSES``): ``nonfinite`` (a state became NaN/inf),
-``down_at_impulse``, ``never_reached``, ``not_held`` (reached, but not held over the last
-``hold_steps``), ``cart_off``.  The stricter "held from the first entry" is a success
+held), the final cart position is within ``cart_tolerance`` and the cart never left the
+task's rail (``Task.track``).  With an impulse at step k_imp the state must be at the
+goal at k_imp and reach and hold it again after it ("recovered").  Failure causes
+(``CAUSES``): ``nonfinite`` (a state became NaN/inf), ``down_at_impulse``,
+``never_reached``, ``not_held`` (reached, but not held over the last ``hold_steps``),
+``cart_off``, ``off_track``.  The stricter "held from the first entry" is a success
 whose error never rose above the threshold again after it first dropped below it: with
 ``hold_steps = 1`` and an unbounded cart tolerance, the episode stayed at the goal.
+A system without a cart (``Task.cart_index`` None) has its cart at 0.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from functools import partial
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
-from swingup.angles import state_error
 from swingup.errors import ConfigError
 from swingup.systems.cart_double_pendulum import CartDoublePendulum
+from swingup.task import GOAL_THRESHOLD, Task
 
-GOAL_WEIGHTS = (0.0, 0.0, 1.0, 0.1, 1.0, 0.1)
-GOAL_THRESHOLD = 0.2
+#: The paper's task: the cart double pendulum's (its goal-error weights W).
+PAPER_TASK = CartDoublePendulum().task
+GOAL_WEIGHTS = PAPER_TASK.weights
 #: Outcomes of ``episode_outcome``: success, then the failure causes in the order tested.
-CAUSES = ("success", "nonfinite", "down_at_impulse", "never_reached", "not_held", "cart_off")
-
-
-@partial(jax.jit, static_argnames="angle_indices")
-def _goal_error(x, target, angle_indices):
-    e = jnp.vectorize(lambda s: state_error(s, target, angle_indices), signature="(n)->(n)")(x)
-    return jnp.linalg.norm(e * jnp.asarray(GOAL_WEIGHTS), axis=-1)
+CAUSES = (
+    "success", "nonfinite", "down_at_impulse", "never_reached", "not_held", "cart_off",
+    "off_track",
+)  # fmt: skip
 
 
 def goal_error(
-    x: jax.Array,
-    target: jax.Array | None = None,
-    angle_indices=CartDoublePendulum.angle_indices,
+    x: jax.Array, target: jax.Array | None = None, task: Task | None = None
 ) -> jax.Array:
-    """||W e|| for one state (6,) or a batch (..., 6) of the cart double pendulum."""
-    x = jnp.asarray(x, dtype=float)
-    if x.shape[-1:] != (len(GOAL_WEIGHTS),):
+    """||W e|| for one state (n,) or a batch (..., n) under ``task`` (default: the cart
+    double pendulum's), with ``target`` (n,) replacing the task's goal if given."""
+    task = PAPER_TASK if task is None else task
+    if target is not None:
+        goal = tuple(float(v) for v in np.asarray(target, dtype=float))
+        if len(goal) != task.state_dim:
+            raise ConfigError(
+                f"the goal error's target needs {task.state_dim} entries, got {len(goal)}"
+            )
+        task = dataclasses.replace(task, goal=goal)
+    if np.shape(x)[-1:] != (task.state_dim,) and task is PAPER_TASK:
         raise ConfigError(
-            f"the paper's goal error weighs the {len(GOAL_WEIGHTS)} states of the cart double "
-            f"pendulum, got states of shape {x.shape}"
+            f"the paper's goal error weighs the 6 states of the cart double pendulum, got "
+            f"states of shape {np.shape(x)}: pass your system's task (task=system.task, "
+            "or a swingup.Task)"
         )
-    target = jnp.zeros(x.shape[-1]) if target is None else jnp.asarray(target, dtype=float)
-    return _goal_error(x, target, tuple(angle_indices))
+    return task.goal_error(x)
 
 
 def at_goal(
@@ -91,10 +97,11 @@ def episode_outcome(
     errors: np.ndarray,
     states: np.ndarray,
     *,
-    threshold: float = GOAL_THRESHOLD,
+    threshold: float | None = None,
     hold_steps: int = 1,
     cart_tolerance: float = math.inf,
     impulse_step: int = -1,
+    task: Task | None = None,
 ) -> dict:
     """Success and failure cause of one episode (see the module docstring): goal errors
     ``errors`` (N+1,) of the states ``states`` (N+1, n); ``impulse_step`` -1: no impulse.
@@ -102,8 +109,11 @@ def episode_outcome(
     Keys: success, cause (one of ``CAUSES``), held_from_first_entry, steps_to_goal (first
     step at the goal, int or None), steps_to_hold (where the final stay at the goal began),
     steps_to_recover (the same counted from the impulse), up_at_impulse (None without an
-    impulse), final_goal_error, final_cart_position.
+    impulse), final_goal_error, final_cart_position, max_abs_cart_position.  ``task``
+    (default: the cart double pendulum's) says where the cart is and its rail.
     """
+    task = PAPER_TASK if task is None else task
+    threshold = task.threshold if threshold is None else threshold
     finite = bool(np.all(np.isfinite(states)))
     below = at_goal(errors, threshold=threshold)
     up_at_impulse = bool(below[impulse_step]) if impulse_step >= 0 else None
@@ -114,7 +124,9 @@ def episode_outcome(
     entry = int(misses[-1]) + 1 if misses.size else 0  # where the final stay below began
     held = bool(reached and settle[-1] and settle.size - entry >= hold_steps)
     strict = bool(held and entry <= hits[0])
-    final_cart = float(states[-1, 0])
+    cart = np.abs(task.cart_position(states))
+    final_cart = float(task.cart_position(states)[-1])
+    max_cart = float(np.max(cart)) if finite else math.nan
     if not finite:
         cause = "nonfinite"
     elif up_at_impulse is False:
@@ -125,6 +137,8 @@ def episode_outcome(
         cause = "not_held"
     elif not abs(final_cart) < cart_tolerance:
         cause = "cart_off"
+    elif not max_cart <= task.track:
+        cause = "off_track"
     else:
         cause = "success"
     return {
@@ -137,6 +151,7 @@ def episode_outcome(
         "up_at_impulse": up_at_impulse,
         "final_goal_error": float(errors[-1]),
         "final_cart_position": final_cart,
+        "max_abs_cart_position": max_cart,
     }
 
 
@@ -153,18 +168,20 @@ def episode_metrics(
     states: np.ndarray,
     controls: np.ndarray,
     dt: float,
-    threshold: float = GOAL_THRESHOLD,
+    threshold: float | None = None,
     target: np.ndarray | None = None,
+    task: Task | None = None,
 ) -> dict:
-    """Metrics of one episode: ``states`` (N+1, n), ``controls`` (N, m).
+    """Metrics of one episode: ``states`` (N+1, n), ``controls`` (N, m), scored by
+    ``task`` (default: the cart double pendulum's; ``threshold`` None: the task's).
 
     Keys: steps_to_goal (int or None), goal_reached, stayed_at_goal (held from the first
     entry, ``episode_outcome``), final_goal_error, final_cart_position, control_effort
     (sum u^2 dt), max_abs_u.
     """
     states, controls = np.asarray(states), np.asarray(controls)
-    errors = np.asarray(goal_error(states, target))
-    outcome = episode_outcome(errors, states, threshold=threshold)
+    errors = np.asarray(goal_error(states, target, task))
+    outcome = episode_outcome(errors, states, threshold=threshold, task=task)
     return {
         "steps_to_goal": outcome["steps_to_goal"],
         "goal_reached": outcome["steps_to_goal"] is not None,

@@ -7,7 +7,8 @@ import math
 
 import jax.numpy as jnp
 
-from swingup.app.config import SCALED, Config, estimated_parameters, validate
+from swingup.app.config import Config, estimated_parameters, validate
+from swingup.app.model_tables import build_system, scaled_values
 from swingup.app.schema import values_for
 from swingup.control import DDPController, KalmanObserved, LQRHandover, MPPIController, Observed
 from swingup.costs import EnergyShaped, TrackingCost, ValueTerminal, check_nonnegative
@@ -17,11 +18,12 @@ from swingup.problem import Problem
 from swingup.solvers.ddp import DDPSettings
 from swingup.solvers.lqr_terminal import configured_lqr
 from swingup.solvers.mppi import MPPISettings
-from swingup.systems import CartDoublePendulum, Discretization
+from swingup.systems import Discretization
 
 
-def build_model(config: Config) -> CartDoublePendulum:
-    return CartDoublePendulum(**values_for(config.model, CartDoublePendulum))
+def build_model(config: Config):
+    """The controller's model: the config's system with the ``[model]`` parameters."""
+    return build_system(config.model, config.system)
 
 
 def build_plant(config: Config) -> Plant:
@@ -30,14 +32,18 @@ def build_plant(config: Config) -> Plant:
     ``plant.engine``), and its noise, disturbances and actuator limit."""
     p = config.plant
     model = build_model(config)
-    scaled = {n: getattr(model, n) * f for n, f in zip(SCALED, p.scale, strict=True)}
-    system = dataclasses.replace(model, **scaled)
+    system = dataclasses.replace(model, **scaled_values(config.model, config.system, p.scale))
     if p.engine != "swingup":
         from swingup.mujoco import mujoco_dynamics
 
         dynamics = mujoco_dynamics(p, system, config.dt)
     else:
         if p.friction_cart > 0 or any(b > 0 for b in p.friction_joints):
+            if system.base != "cart":
+                raise ConfigError(
+                    f"plant friction is modelled for a cart's chain of rods, not the "
+                    f"{config.system}: set plant.friction_cart and plant.friction_joints to 0"
+                )
             system = Friction(system, serial_chain_damping(p.friction_cart, p.friction_joints))
         dynamics = Discretization(system, config.dt, **values_for(p, Discretization))
     disturbances = values_for(p, Plant)  # u_max, the noise, the impulse
@@ -55,7 +61,10 @@ def build_cost(config: Config) -> TrackingCost:
     weights = {k: jnp.asarray(v) if isinstance(v, list) else v for k, v in weights.items()}
     if not any(w != 0 for w in config.cost.angle_cos):
         weights["angle_cos"] = None
-    return TrackingCost(**weights)
+    model = build_model(config)
+    if config.cost.cart_wall > 0 and model.base != "cart":
+        raise ConfigError(f"cost.cart_wall needs a cart; the {config.system} has none: set it to 0")
+    return TrackingCost(**weights, angle_indices=tuple(model.angle_indices))
 
 
 def build_problem(config: Config, horizon: int | None = None) -> Problem:

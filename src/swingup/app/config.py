@@ -8,15 +8,22 @@ or from the command line as ``--set section.key=value``.  Unknown keys are error
 The library's settings classes are the schema (``swingup.app.schema``): ``[ddp]`` is
 ``DDPSettings`` (but ``second_order``, which the controller's name sets) and the DDP
 controller's ``warm_start`` and ``init_scale``; ``[model]`` the system's parameters and
-the discretisation's integrator and substeps; ``[cost]`` ``TrackingCost``'s weights.  A
-key's default and rule are its field's.  Where the class declares no rule for a key,
-the table gives it here: the cost's weights (``TrackingCost`` does not check them), the
-system's parameters, integrator and substeps (``CartDoublePendulum`` and
-``Discretization`` check them in ``__post_init__``, in words that name no config key);
-and the defaults the class lacks (the cost's weights, their lengths).  ``[plant]``,
-``[mppi]`` and the top-level keys are the app's own tables.  ``validate`` applies every
-rule once, naming the config key, and then the checks that relate keys of different
-tables.
+the discretisation's integrator and substeps (``swingup.app.model_tables``: one table per
+named system); ``[cost]`` ``TrackingCost``'s weights.  A key's default and rule are its
+field's.  Where the class declares no rule for a key, the table gives it here: the
+cost's weights (``TrackingCost`` does not check them), the system's parameters,
+integrator and substeps (the system's class and ``Discretization`` check them in
+``__post_init__``, in words that name no config key); and the defaults the class lacks
+(the cost's weights, their lengths).  ``[plant]``, ``[mppi]`` and the top-level keys are
+the app's own tables.
+
+The top-level ``system`` (a name of ``swingup.systems.SYSTEMS``, the cart double pendulum
+by default) sizes the config: its per-state lists have one entry per state of that
+system (``sizes``).  Setting ``system`` to another name starts from that system's blank
+config (``blank_config``), so it comes first: a preset, or a ``Config.to_dict()``, sets
+it before any other key.  ``validate`` applies every rule once, naming the config key,
+then checks the sizes against the system, then the checks that relate keys of
+different tables.
 """
 
 from __future__ import annotations
@@ -30,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from swingup.app.model_tables import model_table, scaled_names
 from swingup.app.schema import (
     check,
     coerce,
@@ -48,36 +56,30 @@ from swingup.errors import ConfigError
 from swingup.pytree import one_of, positive_int
 from swingup.solvers.ddp import DDPSettings
 from swingup.solvers.mppi import MPPISettings
-from swingup.systems import CartDoublePendulum, Discretization
-from swingup.systems.cart_double_pendulum import PHYSICAL_PARAMETERS
+from swingup.systems import SYSTEMS, named_system
 from swingup.systems.integrators import INTEGRATORS
 
 CONTROLLERS = ("ddp", "ilqr", "mppi")
 PLANT_ENGINES = ("swingup", "mujoco", "mujoco-gym")
 MPPI_DTYPES = ("float64", "float32")
+DEFAULT_SYSTEM = "cart-double-pendulum"
 HANGING = (0.0, 0.0, math.pi, 0.0, math.pi, 0.0)
-ESTIMABLE_PARAMETERS = ("m0", "m1", "m2", "L1", "L2", "g")
 INTEGRATOR = one_of(*INTEGRATORS)
-SCALED = ("m0", "m1", "m2", "L1", "L2")  # the parameters plant.scale multiplies
 
 
 def _positive(v: np.ndarray) -> np.ndarray:
     return np.isfinite(v) & (v > 0)
 
 
-@section(
-    [
-        *keys_of(CartDoublePendulum, rules=dict.fromkeys(PHYSICAL_PARAMETERS, positive)),
-        *keys_of(
-            Discretization,
-            only=("integrator", "substeps"),
-            rules={"integrator": INTEGRATOR, "substeps": positive_int},
-        ),
-    ],
-    validated_by=(CartDoublePendulum,),
-)
-class ModelConfig:
-    """The controller's internal model: physical parameters and discretisation."""
+#: The cart double pendulum's ``[model]`` table (``model_table`` makes each system's).
+ModelConfig = model_table(DEFAULT_SYSTEM)
+
+
+def finite_numbers(value, name: str):
+    """The rule: every entry of the list is finite."""
+    if not np.all(np.isfinite(np.asarray(value, dtype=float))):
+        raise ConfigError(f"{name} must be {len(value)} finite numbers, got {value}")
+    return value
 
 
 @section(
@@ -92,7 +94,7 @@ class ModelConfig:
         },
         rules={
             **dict.fromkeys(("Q", "R", "terminal_scale", "angle_cos", "cart_wall"), non_negative),
-            "target": require(np.isfinite, "must be 6 finite numbers"),
+            "target": finite_numbers,
             "cart_limit": require(_positive, "must be a positive number of m"),
         },
     )
@@ -114,19 +116,11 @@ class DDPConfig:
     ``swingup.control.DDPController``)."""
 
 
-def _scale_rule(value, name: str):
-    for parameter, factor in zip(SCALED, value, strict=True):
-        if not (math.isfinite(factor) and factor > 0):
-            raise ConfigError(
-                f"{name} needs 5 positive factors (m0, m1, m2, L1, L2); {parameter} is {factor}"
-            )
-    return value
-
-
 @dataclass
 class PlantConfig:
     """The simulated plant (``swingup.plant``): the model's physical parameters scaled by
-    ``scale`` (factors for m0, m1, m2, L1, L2), its own integrator and substeps, viscous
+    ``scale`` (one factor per mass and length of ``[model]``, ``scaled_names``: m0, m1,
+    m2, L1, L2 for the cart double pendulum), its own integrator and substeps, viscous
     friction (cart N s/m; joints N m s/rad on the relative rates), measurement noise
     (per-state standard deviation in m, m/s, rad, rad/s), white force noise (N), an
     impulse (N s) on the cart at control step ``impulse_step`` (repeated every
@@ -142,7 +136,7 @@ class PlantConfig:
     engine: str = setting("swingup", one_of(*PLANT_ENGINES))
     integrator: str = setting("rk4", INTEGRATOR)
     substeps: int = setting(1, positive_int)
-    scale: list[float] = setting([1.0] * 5, _scale_rule)
+    scale: list[float] = setting([1.0] * 5)
     friction_cart: float = setting(0.0, non_negative)
     friction_joints: list[float] = setting([0.0, 0.0], non_negative)
     measurement_noise: list[float] = setting([0.0] * 6, non_negative)
@@ -236,17 +230,12 @@ def _seed_rule(value, name: str):
     return value
 
 
-def _parameters_rule(value, name: str):
-    unknown = [n for n in _names(value) if n not in ESTIMABLE_PARAMETERS]
-    if unknown:
-        choices = ", ".join(ESTIMABLE_PARAMETERS)
-        raise ConfigError(f"cannot estimate {unknown}; {name} are from {choices}")
+def _standard_deviations(value, name: str):
+    """The rule: finite numbers >= 0."""
+    v = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(v) & (v >= 0)):
+        raise ConfigError(f"{name} needs {len(value)} finite numbers >= 0, got {value}")
     return value
-
-
-_STDS = require(
-    lambda v: (v.shape == (6,)) & np.isfinite(v) & (v >= 0), "needs 6 finite numbers >= 0"
-)
 
 
 @dataclass
@@ -254,25 +243,28 @@ class Config:
     """Everything a closed-loop run needs."""
 
     preset: str = "custom"
+    #: the system (``swingup.systems.SYSTEMS``); it comes with the preset (``--system``)
+    system: str = setting(DEFAULT_SYSTEM, one_of(*SYSTEMS))
     controller: str = setting("ddp", one_of(*CONTROLLERS))
     dt: float = setting(0.05, positive)
     horizon: int = setting(10, positive_int)
     u_max: float = setting(math.inf, require(lambda v: v > 0, "must be positive"))
     steps: int = setting(200, positive_int)
     seed: int = setting(0, _seed_rule)
-    x0: list[float] = setting(list(HANGING), require(np.isfinite, "must be 6 finite numbers"))
+    x0: list[float] = setting(list(HANGING), finite_numbers)
     #: state estimate the controller acts on: x_hat = x_pred + observer_gain (y - x_pred)
     #: with x_pred the model's prediction (``swingup.control.Observed``); 1 = raw measurement
     observer_gain: float = setting(1.0, require(lambda v: (0 < v) & (v <= 1), "must be in (0, 1]"))
     #: an extended Kalman filter instead (``swingup.control.KalmanObserved``) when
     #: ``observer_noise`` (the sensor's noise std per state) is > 0: it trusts the model as
     #: much as ``observer_process_noise`` (std of the model's error per step) allows
-    observer_noise: list[float] = setting([0.0] * 6, _STDS)
-    observer_process_noise: list[float] = setting([1e-3] * 6, _STDS)
-    #: model parameters the Kalman filter also estimates, comma-separated names from m0,
-    #: m1, m2, L1, L2, g (e.g. "m0,L1"), as log-scale factors with prior std
-    #: ``observer_parameter_prior``; the controller then plans with the estimated model
-    observer_parameters: str = setting("", _parameters_rule)
+    observer_noise: list[float] = setting([0.0] * 6, _standard_deviations)
+    observer_process_noise: list[float] = setting([1e-3] * 6, _standard_deviations)
+    #: model parameters the Kalman filter also estimates, comma-separated names of numbers
+    #: of ``[model]`` (m0, m1, m2, L1, L2, g for the cart double pendulum; e.g. "m0,L1"),
+    #: as log-scale factors with prior std ``observer_parameter_prior``; the controller
+    #: then plans with the estimated model
+    observer_parameters: str = setting("")
     observer_parameter_prior: float = setting(
         0.2, require(_positive, "must be a positive finite number")
     )
@@ -285,6 +277,75 @@ class Config:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (inf written as the string "inf")."""
         return jsonable(dataclasses.asdict(self))
+
+
+def blank_config(system: str, preset: str = "custom") -> Config:
+    """A Config for the named ``system`` with every sized list sized for it: zeros (the
+    cart double pendulum's defaults for it), ``x0`` its task's hanging state."""
+    if system == DEFAULT_SYSTEM:
+        return Config(preset=preset)
+    model = named_system(system).make()
+    n, angles = model.state_dim, len(model.angle_indices)
+    table = model_table(system)()
+    return Config(
+        preset=preset,
+        system=system,
+        x0=list(model.task.hanging),
+        observer_noise=[0.0] * n,
+        observer_process_noise=[1e-3] * n,
+        model=table,
+        cost=CostConfig(Q=[0.0] * n, target=[0.0] * n, angle_cos=[0.0] * angles),
+        plant=PlantConfig(
+            scale=[1.0] * len(scaled_names(table)),
+            friction_joints=[0.0] * len(model.links()),
+            measurement_noise=[0.0] * n,
+        ),
+        mppi=MPPIConfig(lqr_Q=[0.0] * n, error_limit=[math.inf] * n, region_limit=[math.inf] * n),
+    )
+
+
+def sizes(config: Config) -> dict[str, int]:
+    """How many numbers each sized list of ``config`` holds for its system."""
+    model = named_system(config.system).make()
+    n = model.state_dim
+    per_state = ("x0", "observer_noise", "observer_process_noise", "cost.Q", "cost.target")
+    per_state += ("plant.measurement_noise", "mppi.lqr_Q", "mppi.error_limit")
+    return {
+        **dict.fromkeys(per_state, n),
+        "mppi.region_limit": n,
+        "cost.angle_cos": len(model.angle_indices),
+        "plant.scale": len(scaled_names(config.model)),
+        "plant.friction_joints": len(model.links()),
+    }
+
+
+def _check_sizes(config: Config) -> None:
+    if not isinstance(config.model, model_table(config.system)):
+        raise ConfigError(f"[model] is not the {config.system}'s table")
+    for key, size in sizes(config).items():
+        value = config
+        for part in key.split("."):
+            value = getattr(value, part)
+        if len(value) != size:
+            raise ConfigError(
+                f"{key} needs {size} numbers for the {config.system}, got {len(value)}"
+            )
+    names = scaled_names(config.model)
+    for name, factor in zip(names, config.plant.scale, strict=True):
+        if not (math.isfinite(factor) and factor > 0):
+            raise ConfigError(
+                f"plant.scale needs {len(names)} positive factors ({', '.join(names)}); "
+                f"{name} is {factor}"
+            )
+    estimable = [
+        f.name for f in dataclasses.fields(config.model)
+        if isinstance(getattr(config.model, f.name), float)
+    ]  # fmt: skip
+    unknown = [n for n in estimated_parameters(config) if n not in estimable]
+    if unknown:
+        raise ConfigError(
+            f"cannot estimate {unknown}; observer_parameters are from {', '.join(estimable)}"
+        )
 
 
 def jsonable(value):
@@ -311,6 +372,11 @@ def apply_overrides(config: Config, overrides: dict[str, Any], prefix: str = "")
                 f"unknown config key {path!r}; valid keys: {', '.join(sorted(names))}"
             )
         current = getattr(config, section)
+        if section == "system" and not rest:
+            system = one_of(*SYSTEMS)(value, "system")
+            if system != current:  # another system: its sizes and its [model] table
+                config = blank_config(system, config.preset)
+            continue
         if dataclasses.is_dataclass(current):
             sub = {rest: value} if rest else value
             if not isinstance(sub, dict):
@@ -357,6 +423,7 @@ def validate(config: Config) -> Config:
     """``config`` if every key satisfies its rule (``swingup.app.schema.check``) and the
     keys of different tables agree; else a ConfigError naming the bad one."""
     check(config)
+    _check_sizes(config)
     noise = config.observer_noise
     if any(v > 0 for v in noise):
         if not all(v > 0 for v in noise):

@@ -65,13 +65,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.app.build import build_controller, build_problem, ddp_settings
+from swingup.app.build import build_controller, build_model, build_problem, ddp_settings
 from swingup.app.config import Config, validate
 from swingup.errors import ConfigError
 from swingup.metrics import goal_error
 from swingup.sim import simulate_timed
 from swingup.solvers import ddp
 from swingup.status import Status
+from swingup.task import GOAL_THRESHOLD
 
 GUESSES = ("zeros", "random", "mpc")
 
@@ -147,12 +148,13 @@ def plan(
         raise ConfigError(f"horizon must be a positive integer, got {N!r}")
     N = int(N)
     given = config.x0 if x0 is None else x0
+    n = len(config.x0)
     try:
         x0 = np.asarray(given, dtype=float)
     except (TypeError, ValueError):
-        raise ConfigError(f"x0 must be 6 finite numbers, got {given!r}") from None
-    if x0.shape != (6,) or not np.all(np.isfinite(x0)):
-        raise ConfigError(f"x0 must be 6 finite numbers (shape (6,)), got {x0.tolist()}")
+        raise ConfigError(f"x0 must be {n} finite numbers, got {given!r}") from None
+    if x0.shape != (n,) or not np.all(np.isfinite(x0)):
+        raise ConfigError(f"x0 must be {n} finite numbers (shape ({n},)), got {x0.tolist()}")
     config = validate(dataclasses.replace(config, x0=[float(v) for v in x0]))
     unknown = [g for g in guesses if g not in GUESSES]
     if unknown or not guesses:
@@ -272,8 +274,11 @@ def save_plan(result: PlanResult, out_dir: str | os.PathLike) -> Path:
     out = prepare_output_dir(out_dir)
     names = list(result.candidates)
     t = result.t
-    target = np.zeros(6) if result.config is None else np.asarray(result.config.cost.target)
-    errors = np.asarray(goal_error(result.states, target))
+    model = None if result.config is None else build_model(result.config)
+    task = None if model is None else model.task
+    target = None if result.config is None else np.asarray(result.config.cost.target)
+    errors = np.asarray(goal_error(result.states, target, task))
+    threshold = GOAL_THRESHOLD if task is None else task.threshold
     summary = {
         "cost": result.cost,
         "horizon": result.horizon,
@@ -283,6 +288,7 @@ def save_plan(result: PlanResult, out_dir: str | os.PathLike) -> Path:
         "polished": result.polished,
         "candidates": result.candidates,
         "final_goal_error": float(errors[-1]),
+        "ends_at_goal": bool(errors[-1] < threshold),
         "max_abs_u": float(np.max(np.abs(result.controls))),
         **result.details,
     }
@@ -306,7 +312,9 @@ def save_plan(result: PlanResult, out_dir: str | os.PathLike) -> Path:
             f"(from {result.initial_guess})"
         )
         u_max = None if result.config is None else result.config.u_max
-        fig = plot_states(t, result.states, result.controls, errors, title=title, u_max=u_max)
+        fig = plot_states(
+            t, result.states, result.controls, errors, title=title, u_max=u_max, system=model
+        )
         write_figure(out / "plan.png", fig)
         write_json(out / "plan.json", summary)
     return out

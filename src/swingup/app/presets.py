@@ -11,6 +11,9 @@
 - ``default``: our recommendation for the paper's pendulum, see ``default()``.
 - ``gymnasium``: Gymnasium's MuJoCo ``inverted_double_pendulum.xml`` as the plant, our
   model identified to it, see ``gymnasium()``.
+- one preset per other named system, by the system's name (``cart-pole``,
+  ``cart-triple-pendulum``, ``acrobot``, ``pendubot``, ``pendulum``):
+  ``swingup.app.system_presets``.
 """
 
 from __future__ import annotations
@@ -18,8 +21,18 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from swingup.app.config import Config, CostConfig, DDPConfig, ModelConfig, MPPIConfig, PlantConfig
+from swingup.app.config import (
+    DEFAULT_SYSTEM,
+    Config,
+    CostConfig,
+    DDPConfig,
+    ModelConfig,
+    MPPIConfig,
+    PlantConfig,
+)
+from swingup.app.system_presets import SYSTEM_PRESETS
 from swingup.errors import ConfigError
+from swingup.systems import named_system
 
 
 def paper() -> Config:
@@ -154,6 +167,7 @@ PRESETS: dict[str, Callable[[], Config]] = {
     "paper": paper,
     "bogdanov": bogdanov,
     "gymnasium": gymnasium,
+    **SYSTEM_PRESETS,
 }
 
 
@@ -162,3 +176,10 @@ def get_preset(name: str) -> Config:
     if name not in PRESETS:
         raise ConfigError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     return PRESETS[name]()
+
+
+def system_preset(system: str) -> str:
+    """The name of the named system's recommended preset (``default`` for the cart double
+    pendulum, the system's own name for the others)."""
+    named_system(system)  # an unknown name: the list of systems
+    return "default" if system == DEFAULT_SYSTEM else system

@@ -29,15 +29,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from swingup.app.build import build_controller, build_plant
+from swingup.app.build import build_controller, build_model, build_plant
 from swingup.app.config import Config
 from swingup.app.output import prepare_output_dir, write_figure, write_json, write_npz, writing
 from swingup.metrics import episode_metrics, goal_error
 from swingup.sim import ClosedLoop, simulate_timed
 from swingup.status import Status
-from swingup.systems import CartDoublePendulum
-
-STATE_NAMES = CartDoublePendulum.state_names
 
 #: Files of a complete run folder, in the order they are written (metrics.json last).
 RUN_FILES = ("trajectory.npz", "config.json", "states.png", "metrics.json")
@@ -52,10 +49,10 @@ class RunResult:
     config: Config
     trajectory: ClosedLoop
     metrics: dict[str, Any]
-    goal_error: np.ndarray = field(repr=False)  # (N+1,) paper goal error of each state
+    goal_error: np.ndarray = field(repr=False)  # (N+1,) goal error of each state (the task's)
 
     def to_pandas(self):
-        """One row per state (N+1 rows): t, the six states, and the step's u, goal_error,
+        """One row per state (N+1 rows): t, the states, and the step's u, goal_error,
         solve_time, iterations, status and fallback (the last row, the final state, has no step:
         NaN / missing there).  Needs pandas (the ``swingup[pandas]`` extra)."""
         try:
@@ -73,7 +70,7 @@ class RunResult:
 
         data: dict[str, Any] = {"t": np.asarray(tr.t)}
         states = np.asarray(tr.states)
-        for i, name in enumerate(STATE_NAMES):
+        for i, name in enumerate(build_model(self.config).state_names):
             data[name] = states[:, i]
         data["u"] = per_step(np.asarray(tr.controls)[:, 0])
         data["goal_error"] = self.goal_error
@@ -92,7 +89,13 @@ class RunResult:
         if title is None:
             title = _title(self.config, self.metrics)
         return plot_states(
-            tr.t, tr.states, tr.controls, self.goal_error, title=title, u_max=self.config.u_max
+            tr.t,
+            tr.states,
+            tr.controls,
+            self.goal_error,
+            title=title,
+            u_max=self.config.u_max,
+            system=build_model(self.config),
         )
 
     def save(self, out_dir: str | os.PathLike) -> Path:
@@ -138,7 +141,8 @@ def run(config: Config, progress: Progress | None = None) -> RunResult:
     trajectory = simulate_timed(
         controller, plant, x0, config.steps, jax.random.key(config.seed), on_step=on_step
     )
-    errors = np.asarray(goal_error(trajectory.states, np.asarray(config.cost.target)))
+    task = build_model(config).task
+    errors = np.asarray(goal_error(trajectory.states, np.asarray(config.cost.target), task))
     metrics = compute_metrics(config, trajectory)
     return RunResult(config, trajectory, metrics, errors)
 
@@ -146,15 +150,16 @@ def run(config: Config, progress: Progress | None = None) -> RunResult:
 def compute_metrics(config: Config, trajectory: ClosedLoop) -> dict[str, Any]:
     """``episode_metrics`` plus timings, iterations and fallbacks of a timed run."""
     tr = trajectory
+    model = build_model(config)
     metrics = episode_metrics(
-        tr.states, tr.controls, config.dt, target=np.asarray(config.cost.target)
+        tr.states, tr.controls, config.dt, target=np.asarray(config.cost.target), task=model.task
     )
     times = np.asarray(tr.solve_time, dtype=float)
     iterations = np.asarray(tr.info.iterations)
     states = np.asarray(tr.states, dtype=float)
     bad = np.flatnonzero(~np.all(np.isfinite(states), axis=1))
     # the cart and the rates: the angles are not wrapped, a spinning pendulum grows them
-    moving = states[:, [0, 1, 3, 5]]
+    moving = states[:, [i for i in range(model.state_dim) if i not in model.angle_indices]]
     moving = np.abs(moving[np.isfinite(moving)])
     statuses = [Status(int(s)).name for s in np.asarray(tr.info.status)]
     metrics.update(
@@ -173,6 +178,7 @@ def compute_metrics(config: Config, trajectory: ClosedLoop) -> dict[str, Any]:
         status_counts={name: statuses.count(name) for name in dict.fromkeys(statuses)},
         controller=config.controller,
         preset=config.preset,
+        system=config.system,
         steps=int(config.steps),
         dt=float(config.dt),
     )

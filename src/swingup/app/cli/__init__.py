@@ -6,6 +6,7 @@
     swingup plan --preset bogdanov --horizon 80
     swingup sweep -c ddp,mppi --episodes 200 --mismatch 0,0.2 --out runs/sweep   # resumable
     swingup presets                               # list; `swingup presets paper` prints one
+    swingup systems                               # list; `swingup run --system acrobot` runs one
     swingup show-config --preset paper --set horizon=20 --format json
 
 A run's config is resolved in this order, later winning: preset < ``--config`` TOML file <
@@ -17,12 +18,13 @@ Compiled solvers are cached on disk (JAX's persistent compilation cache) in
 a repeated run to ~2 s; ``SWINGUP_CACHE_DIR=`` (empty) turns it off.
 
 One module per command (``run``, ``plan``, ``sweep``, ``reproduce`` with ``plot``,
-``presets`` with ``show-config``, ``bench``); ``common`` holds the Typer ``app`` they register
-on and what they share, ``resolve`` the config resolution, ``console`` the progress bars and
-tables.  They are imported here in the order ``swingup --help`` lists the commands.
+``presets`` with ``show-config``, ``systems``, ``bench``); ``common`` holds the Typer
+``app`` they register on and what they share, ``resolve`` the config resolution,
+``console`` the progress bars and tables.  They are imported here in the order
+``swingup --help`` lists the commands.
 """
 
-from swingup.app.cli import run, reproduce, sweep, plan, presets, bench  # noqa: F401, I001
+from swingup.app.cli import run, reproduce, sweep, plan, presets, systems, bench  # noqa: F401, I001
 from swingup.app.cli.common import app
 
 __all__ = ["app"]

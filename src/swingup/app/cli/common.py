@@ -19,10 +19,11 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperCommand, TyperGroup
 
-from swingup.app.cli.resolve import X0_LABELS
-from swingup.app.config import CONTROLLERS
+from swingup.app.cli.resolve import state_labels
+from swingup.app.config import CONTROLLERS, DEFAULT_SYSTEM
 from swingup.app.presets import PRESETS
 from swingup.errors import ConfigError
+from swingup.systems import SYSTEMS
 
 _CLI_ERRORS: list[type[BaseException]] = []
 try:  # typer >= 0.2x vendors click; its exceptions derive from TyperException
@@ -183,6 +184,15 @@ PresetOpt = Annotated[
         show_default="default",
     ),
 ]
+SystemOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--system",
+        help=f"The system to control, with its preset: {', '.join(SYSTEMS)} "
+        "(see `swingup systems`).",
+        show_default=DEFAULT_SYSTEM,
+    ),
+]
 ControllerOpt = Annotated[
     str | None,
     typer.Option(
@@ -193,8 +203,11 @@ X0Opt = Annotated[
     str | None,
     typer.Option(
         "--x0",
-        help=f"Initial state {X0_LABELS}; write negatives as --x0=-0.1,0,3.1,0,3.1,0.",
-        show_default="hanging 0,0,pi,0,pi,0",
+        help=(
+            f"Initial state (for the {DEFAULT_SYSTEM}: {state_labels(DEFAULT_SYSTEM)}; another "
+            "system's own, see `swingup systems`); write negatives as --x0=-0.1,0,3.1,0,3.1,0."
+        ),
+        show_default="the system's hanging state",
     ),
 ]
 StepsOpt = Annotated[int | None, typer.Option("--steps", "-n", help="Control steps to simulate.")]

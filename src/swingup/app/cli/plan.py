@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Annotated
@@ -13,6 +14,7 @@ from swingup.app.cli.common import (
     ConfigOpt,
     PresetOpt,
     SetOpt,
+    SystemOpt,
     UMaxOpt,
     X0Opt,
     app,
@@ -21,13 +23,14 @@ from swingup.app.cli.common import (
     user_errors,
 )
 from swingup.app.cli.console import print_table, spinner
-from swingup.app.cli.resolve import parse_numbers, parse_x0, resolve_config
+from swingup.app.cli.resolve import resolve_config
 from swingup.app.output import default_dir, output_dir
 from swingup.errors import ConfigError
 
 
 @app.command(cls=Command)
 def plan(
+    system: SystemOpt = None,
     preset: PresetOpt = None,
     x0: X0Opt = None,
     horizon: Annotated[
@@ -71,10 +74,9 @@ def plan(
     terminal_scale * e'Qe at the end.
     """
     with user_errors():
-        q_values = None if q is None else parse_numbers(q, "--Q", 6)
-        flags = {"cost.Q": q_values, "cost.R": r, "cost.terminal_scale": terminal_scale}
-        flags.update(x0=parse_x0(x0), u_max=u_max)
-        cfg = resolve_config(preset, config, set_, flags)
+        flags = {"cost.Q": q, "cost.R": r, "cost.terminal_scale": terminal_scale}
+        flags.update(x0=x0, u_max=u_max)
+        cfg = resolve_config(preset, config, set_, flags, system=system)
         from swingup.app.planning import GUESSES
 
         names = [g.strip() for g in guesses.split(",") if g.strip()]
@@ -114,4 +116,13 @@ def plan(
             f"cost J = {result.cost:.4f} (initial guess: {result.initial_guess}{polished}; "
             f"{result.iterations} iterations; {result.status.name}; {wall:.1f} s)"
         )
+        summary = json.loads((out_dir / "plan.json").read_text())
+        if not summary["ends_at_goal"]:
+            typer.echo(
+                f"WARNING: the plan ends away from the goal (goal error "
+                f"{summary['final_goal_error']:.3g}): {result.status.name} means a stationary "
+                "point of the cost, not a swing-up (try other --guesses, a longer --horizon or "
+                "a larger --u-max)",
+                err=True,
+            )
         typer.echo(f"results: {out_dir}")

@@ -18,6 +18,7 @@ from swingup.app.cli.common import (
     SeedOpt,
     SetOpt,
     StepsOpt,
+    SystemOpt,
     UMaxOpt,
     X0Opt,
     app,
@@ -67,6 +68,7 @@ def presets(
 
 @app.command("show-config", cls=Command)
 def show_config(
+    system: SystemOpt = None,
     preset: PresetOpt = None,
     controller: ControllerOpt = None,
     x0: X0Opt = None,
@@ -82,6 +84,6 @@ def show_config(
     """Print the resolved and checked config (the options of `run`) as TOML or JSON."""
     with user_errors():
         flags = run_flags(controller, x0, steps, seed, horizon, u_max, plant)
-        cfg = resolve_config(preset, config, set_, flags)
+        cfg = resolve_config(preset, config, set_, flags, system=system)
         # a MuJoCo plant needs its extra; what it is given is checked by validate
         typer.echo(_dump(checked_config(cfg, plant=cfg.plant.engine == "swingup"), fmt))

@@ -24,6 +24,7 @@ from swingup.app.cli.common import (
     SeedOpt,
     SetOpt,
     StepsOpt,
+    SystemOpt,
     UMaxOpt,
     X0Opt,
     app,
@@ -32,7 +33,7 @@ from swingup.app.cli.common import (
 )
 from swingup.app.cli.console import print_table, spinner, step_progress
 from swingup.app.cli.resolve import checked_config, resolve_config, run_flags
-from swingup.app.config import Config
+from swingup.app.config import DEFAULT_SYSTEM, Config
 from swingup.app.output import (
     check_output_file,
     default_dir,
@@ -40,6 +41,7 @@ from swingup.app.output import (
     prepare_output_dir,
     removed_if_failed,
 )
+from swingup.systems import named_system
 
 
 def _fmt(value: Any, spec: str = ".3g", unit: str = "", scale: float = 1.0) -> str:
@@ -67,19 +69,22 @@ def summary_rows(metrics: dict[str, Any]) -> list[tuple[str, str]]:
         goal = "not reached"
     else:
         goal = f"{reached}" + (f" ({reached * dt:.2f} s)" if dt else "")
-    return [
+    cart = named_system(m.get("system", DEFAULT_SYSTEM)).make().base == "cart"
+    unit = "N" if cart else "N m"
+    rows = [
         ("steps to goal (error < 0.2)", goal),
         ("stayed at goal", "yes" if m.get("stayed_at_goal") else "no"),
         ("final goal error", _fmt(m.get("final_goal_error"), ".3g")),
         ("final cart position", _fmt(m.get("final_cart_position"), ".3f", " m")),
-        ("max |u|", _fmt(m.get("max_abs_u"), ".1f", " N")),
-        ("control effort (sum u^2 dt)", _fmt(m.get("control_effort"), ".1f", " N^2 s")),
+        ("max |u|", _fmt(m.get("max_abs_u"), ".1f", f" {unit}")),
+        ("control effort (sum u^2 dt)", _fmt(m.get("control_effort"), ".1f", f" {unit}^2 s")),
         ("median solve time", _fmt(m.get("solve_time_median_s"), ".3f", " ms", 1e3)),
         ("first-5 mean solve time", _fmt(m.get("solve_time_first5_mean_s"), ".3f", " ms", 1e3)),
         ("compile time", _fmt(m.get("compile_time_s"), ".2f", " s")),
         ("median iterations", _fmt(m.get("iterations_median"), "g")),
         ("fallback steps", str(m.get("fallback_steps", "-"))),
     ]
+    return rows if cart else [row for row in rows if row[0] != "final cart position"]
 
 
 def run_warnings(metrics: dict[str, Any]) -> list[str]:
@@ -109,6 +114,7 @@ def run_warnings(metrics: dict[str, Any]) -> list[str]:
 
 @app.command(cls=Command)
 def run(
+    system: SystemOpt = None,
     preset: PresetOpt = None,
     controller: ControllerOpt = None,
     x0: X0Opt = None,
@@ -137,7 +143,7 @@ def run(
     """
     with user_errors():
         flags = run_flags(controller, x0, steps, seed, horizon, u_max, plant)
-        cfg = checked_config(resolve_config(preset, config, set_, flags))
+        cfg = checked_config(resolve_config(preset, config, set_, flags, system=system))
         default = default_dir(f"{cfg.preset}-{cfg.controller}")
         with removed_if_failed(*([] if animate is None else [animate.parent])):
             if animate is not None:

@@ -21,6 +21,7 @@ from swingup.app.cli.common import (
     SeedOpt,
     SetOpt,
     StepsOpt,
+    SystemOpt,
     app,
     enable_compilation_cache,
     user_errors,
@@ -49,6 +50,7 @@ def _dotted(tree: dict, key: str):
 
 @app.command(cls=Command)
 def sweep(
+    system: SystemOpt = None,
     preset: PresetOpt = None,
     controller: Annotated[
         str | None,
@@ -129,7 +131,7 @@ def sweep(
         flags = dict(steps=steps, seed=seed)
         if impulse_step is not None:
             flags["plant.impulse_step"] = impulse_step
-        cfg = resolve_config(preset, config, set_, flags)
+        cfg = resolve_config(preset, config, set_, flags, system=system)
         from swingup.app.sweep import SweepSpec, factor_values, run_sweep
 
         if workers < 1:

@@ -27,10 +27,10 @@ import numpy as np
 
 from swingup.app.config import Config, apply_overrides
 from swingup.app.csvfiles import write_csv
-from swingup.app.sweep.spec import SCALE_NAMES, SweepSpec, cell_config, draw_episode
+from swingup.app.model_tables import scaled_names
+from swingup.app.sweep.spec import SweepSpec, cell_config, draw_episode
 from swingup.metrics import control_metrics, episode_outcome, goal_error
 from swingup.status import Status
-from swingup.systems.cart_double_pendulum import CartDoublePendulum
 
 
 @dataclass(frozen=True)
@@ -100,7 +100,7 @@ def run_chunk(task: ChunkTask) -> Path:
     width = min(spec.chunk_size, spec.episodes)
     indices = [*range(task.start, task.stop)]
     indices += [indices[-1]] * (width - len(indices))
-    draws = [draw_episode(spec, i) for i in indices]
+    draws = [draw_episode(spec, i, config) for i in indices]
     x0s = np.stack([d[0] for d in draws])
     scales = np.stack([np.asarray(config.plant.scale) * (1.0 + delta * d[1]) for d in draws])
     plants = []
@@ -123,16 +123,21 @@ def run_chunk(task: ChunkTask) -> Path:
 
 def episode_rows(config: Config, spec: SweepSpec, task: ChunkTask, x0s, scales, out) -> list[dict]:
     """One row per episode of a chunk: inputs, metrics, solver statistics, cause.
-    ``x0s`` (E, 6), ``scales`` (E, 5), ``out`` the ``ClosedLoop`` of the E episodes."""
+    ``x0s`` (E, n), ``scales`` (E, s) (``scaled_names``), ``out`` the ``ClosedLoop`` of the
+    E episodes."""
     states = np.asarray(out.states)
     controls = np.asarray(out.controls)
     status = np.asarray(out.info.status)
     fallback = np.asarray(out.info.fallback)
     iterations = np.asarray(out.info.iterations)
-    errors = np.asarray(goal_error(states, np.asarray(config.cost.target)))
+    from swingup.app.build import build_model
+
+    model = build_model(config)
+    errors = np.asarray(goal_error(states, np.asarray(config.cost.target), model.task))
     impulse = config.plant.impulse != 0.0
     k_imp = config.plant.impulse_step if impulse else -1
-    names = CartDoublePendulum.state_names
+    names = model.state_names
+    scale_names = scaled_names(config.model)
     rows = []
     for j, index in enumerate(range(task.start, task.stop)):
         m = episode_outcome(
@@ -141,12 +146,13 @@ def episode_rows(config: Config, spec: SweepSpec, task: ChunkTask, x0s, scales, 
             hold_steps=spec.hold_steps,
             cart_tolerance=spec.cart_tolerance,
             impulse_step=k_imp,
+            task=model.task,
         )
         u = controls[j]
         row = {"cell": task.cell_index, "episode": index}
         row.update({name: task.cell[name] for name in task.cell})
         row.update({f"x0_{n}": float(v) for n, v in zip(names, x0s[j], strict=True)})
-        row.update({f"scale_{n}": float(v) for n, v in zip(SCALE_NAMES, scales[j], strict=True)})
+        row.update({f"scale_{n}": float(v) for n, v in zip(scale_names, scales[j], strict=True)})
         row.update(m)
         row.update(control_metrics(u, config.dt))
         row.update(

@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from swingup.app.build import build_model
+from swingup.app.config import Config, apply_overrides
 from swingup.app.output import write_figure
 from swingup.app.sweep.spec import SweepSpec
 from swingup.app.sweep.summary import truthy
@@ -58,13 +60,20 @@ def plot_success_vs_factors(summary: dict[str, Any], out: Path) -> list[Path]:
 
 
 def plot_success_map(spec: SweepSpec, rows: list[dict[str, str]], out: Path) -> Path:
-    """``success_map.png``: each episode's initial (th1, th2), green = success, red =
-    failure; one panel per cell."""
+    """``success_map.png``: each episode's initial first two angles (th1, th2; the angle and
+    its rate for a system with one angle), green = success, red = failure; one panel per
+    cell."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    model = build_model(apply_overrides(Config(), spec.base))
+    angles = list(model.angle_indices)
+    axes_of = angles[:2] if len(angles) > 1 else [angles[0], model.task.rate_indices[0]]
+    (x_name, y_name) = (model.state_names[i] for i in axes_of)
+    (x_unit, y_unit) = (model.state_units[i] for i in axes_of)
+    limits = [np.pi if i in angles else spec.rate_range for i in axes_of]
     cells = spec.cells()
     cols = min(3, len(cells))
     rws = math.ceil(len(cells) / cols)
@@ -73,15 +82,15 @@ def plot_success_map(spec: SweepSpec, rows: list[dict[str, str]], out: Path) -> 
         ax.set_visible(False)
     for c, (cell, ax) in enumerate(zip(cells, axes.flat, strict=False)):
         mine = [r for r in rows if int(r["cell"]) == c]
-        th1 = np.array([float(r["x0_th1"]) for r in mine])
-        th2 = np.array([float(r["x0_th2"]) for r in mine])
+        first = np.array([float(r[f"x0_{x_name}"]) for r in mine])
+        second = np.array([float(r[f"x0_{y_name}"]) for r in mine])
         ok = np.array([truthy(r["success"]) for r in mine], dtype=bool)
-        ax.scatter(th1[ok], th2[ok], s=10, c="tab:green", label="success")
-        ax.scatter(th1[~ok], th2[~ok], s=30, c="tab:red", marker="x", label="failure")
-        ax.set_xlim(-np.pi, np.pi)
-        ax.set_ylim(-np.pi, np.pi)
-        ax.set_xlabel("initial th1 [rad]")
-        ax.set_ylabel("initial th2 [rad]")
+        ax.scatter(first[ok], second[ok], s=10, c="tab:green", label="success")
+        ax.scatter(first[~ok], second[~ok], s=30, c="tab:red", marker="x", label="failure")
+        ax.set_xlim(-limits[0], limits[0])
+        ax.set_ylim(-limits[1], limits[1])
+        ax.set_xlabel(f"initial {x_name} [{x_unit}]")
+        ax.set_ylabel(f"initial {y_name} [{y_unit}]")
         title = ", ".join(f"{k}={v}" for k, v in cell.items()) or "all episodes"
         ax.set_title(f"{title}: {int(ok.sum())}/{ok.size}", fontsize=8)
     axes.flat[0].legend(fontsize=7, loc="upper right")

@@ -3,8 +3,9 @@
 A sweep is a grid of *cells* (the Cartesian product of the listed values of each swept
 factor: controller, parameter mismatch, measurement noise, impulse, force limit, force
 noise, and any config key) times ``episodes`` random episodes per cell.  Episode ``i``
-draws its initial state (angles uniform in [-pi, pi], rates in +-``rate_range``, cart
-position in +-``cart_range``, cart speed 0) and its mismatch factors from
+draws its initial state (the system's ``Task.random_start``: angles uniform in [-pi,
+pi], their rates in +-``rate_range``, a cart's position in +-``cart_range``, its speed
+0) and its mismatch factors from
 ``numpy.random.default_rng([seed, i])``, the same in every cell (common random numbers:
 cells differ only in the swept factor).  With mismatch delta, every mass and length of the
 plant is the model's (times ``plant.scale``) times an independent factor uniform in
@@ -25,7 +26,9 @@ from typing import Any
 
 import numpy as np
 
+from swingup.app.build import build_model
 from swingup.app.config import Config, apply_overrides, jsonable, validate
+from swingup.app.model_tables import scaled_names
 from swingup.errors import ConfigError
 
 #: Dedicated factors and the config keys each one sets (a value applies to all of them).
@@ -36,7 +39,6 @@ FACTOR_KEYS = {
     "u_max": ("u_max", "plant.u_max"),
     "force_noise": ("plant.force_noise",),
 }
-SCALE_NAMES = ("m0", "m1", "m2", "L1", "L2")
 
 
 @dataclass
@@ -75,19 +77,22 @@ def cell_config(spec: SweepSpec, cell: dict[str, Any]) -> Config:
             continue
         keys = FACTOR_KEYS.get(name, (name,))
         for key in keys:
-            v = [float(value)] * 6 if key == "plant.measurement_noise" else value
+            n = len(config.plant.measurement_noise)
+            v = [float(value)] * n if key == "plant.measurement_noise" else value
             config = apply_overrides(config, {key: v})
     return validate(config)
 
 
-def draw_episode(spec: SweepSpec, index: int) -> tuple[np.ndarray, np.ndarray]:
-    """Initial state (6,) and unit mismatch draws in [-1, 1] (5,) of episode ``index``."""
+def draw_episode(
+    spec: SweepSpec, index: int, base: Config | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Initial state (n,) (the system's ``Task.random_start``) and unit mismatch draws in
+    [-1, 1], one per scaled parameter (``scaled_names``), of episode ``index``; ``base``
+    is the spec's base config (given: saves reading it again)."""
+    base = apply_overrides(Config(), spec.base) if base is None else base
     rng = np.random.default_rng([spec.seed, index])
-    x0 = np.zeros(6)
-    x0[0] = rng.uniform(-spec.cart_range, spec.cart_range)
-    x0[2], x0[4] = rng.uniform(-np.pi, np.pi, 2)
-    x0[3], x0[5] = rng.uniform(-spec.rate_range, spec.rate_range, 2)
-    return x0, rng.uniform(-1.0, 1.0, 5)
+    x0 = build_model(base).task.random_start(rng, spec.rate_range, spec.cart_range)
+    return x0, rng.uniform(-1.0, 1.0, len(scaled_names(base.model)))
 
 
 def check_spec(spec: SweepSpec) -> SweepSpec:
