@@ -18,7 +18,7 @@ from swingup.app.config import apply_overrides
 from swingup.app.sweep import SweepSpec, run_sweep
 from swingup.app.sweep.chunks import plan_chunks
 from swingup.app.sweep.spec import draw_episode
-from swingup.app.sweep.summary import wilson_interval
+from swingup.evaluation import wilson_interval
 
 TINY = {"controller": "ilqr", "steps": 6, "horizon": 5, "ddp.max_iterations": 3}
 

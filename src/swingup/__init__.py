@@ -14,6 +14,7 @@ from swingup.control import DDPController, KalmanObserved, MPPIController, Obser
 from swingup.control.realtime import compile_step
 from swingup.costs import TrackingCost
 from swingup.errors import ConfigError
+from swingup.evaluation import evaluate
 from swingup.functions import Cost, Dynamics, System
 from swingup.metrics import episode_metrics, goal_error
 from swingup.plant import Plant
@@ -34,10 +35,22 @@ from swingup.solvers import ddp, mppi
 from swingup.solvers.ddp import DDPSettings
 from swingup.solvers.mppi import MPPISettings
 from swingup.status import Status
-from swingup.systems import CartDoublePendulum, Discretization
+from swingup.systems import (
+    SYSTEMS,
+    Acrobot,
+    CartDoublePendulum,
+    CartPendulum,
+    Discretization,
+    Pendubot,
+    Pendulum,
+)
+from swingup.task import Task
 
 __all__ = [
+    "SYSTEMS",
+    "Acrobot",
     "CartDoublePendulum",
+    "CartPendulum",
     "ConfigError",
     "Cost",
     "DDPController",
@@ -48,12 +61,15 @@ __all__ = [
     "MPPIController",
     "MPPISettings",
     "Observed",
+    "Pendubot",
+    "Pendulum",
     "Plant",
     "Problem",
     "ResidualCost",
     "ResidualTerm",
     "Status",
     "System",
+    "Task",
     "TrackingCost",
     "compile_step",
     "configure",
@@ -61,6 +77,7 @@ __all__ = [
     "ddp",
     "energy_residual",
     "episode_metrics",
+    "evaluate",
     "goal_error",
     "link_cosine_residual",
     "mppi",

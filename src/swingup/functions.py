@@ -22,7 +22,9 @@ from dataclasses import dataclass, field
 import jax
 import jax.numpy as jnp
 
+from swingup.errors import ConfigError
 from swingup.pytree import positive_int
+from swingup.task import Task
 
 _static = dict(static=True)
 
@@ -35,6 +37,8 @@ class _Sized:
     """Checks the ``state_dim`` and ``control_dim`` fields of a function wrapper."""
 
     def __post_init__(self) -> None:
+        if hasattr(self, "angle_indices"):
+            object.__setattr__(self, "angle_indices", tuple(self.angle_indices))
         object.__setattr__(self, "state_dim", positive_int(self.state_dim, "state_dim"))
         object.__setattr__(self, "control_dim", positive_int(self.control_dim, "control_dim"))
 
@@ -43,14 +47,36 @@ class _Sized:
 @dataclass(frozen=True)
 class System(_Sized):
     """A continuous system ``x_dot = ode(x, u)``, ``x`` (state_dim,), ``u`` (control_dim,):
-    what ``Discretization`` integrates."""
+    what ``Discretization`` integrates.
+
+    Optional, for metrics, figures and animations: ``angle_indices`` (the coordinates
+    that are angles, wrapped in errors; the task's goal error weighs each by 1 and its
+    next coordinate, its rate, by 0.1: ``Task.for_system``), ``points_fn(x) -> (k, 2)``
+    (the chain as drawn, from its base to its tip, in m), ``base`` ("pivot": a fixed
+    base and a torque, "cart": the first point moves along x and the input is a force)
+    and ``state_names``."""
 
     ode_fn: Callable = field(metadata=_static)
     state_dim: int = field(metadata=_static)
     control_dim: int = field(metadata=_static)
+    angle_indices: tuple[int, ...] = field(default=(), metadata=_static)
+    points_fn: Callable | None = field(default=None, metadata=_static)
+    base: str = field(default="pivot", metadata=_static)
+    state_names: tuple[str, ...] | None = field(default=None, metadata=_static)
 
     def ode(self, x: jax.Array, u: jax.Array) -> jax.Array:
         return self.ode_fn(x, u)
+
+    def points(self, x: jax.Array) -> jax.Array:
+        """The chain as drawn, ``points_fn(x)``."""
+        if self.points_fn is None:
+            raise ConfigError("drawing this System needs points_fn=f(x) -> (k, 2) points in m")
+        return jnp.asarray(self.points_fn(x))
+
+    @property
+    def task(self) -> Task:
+        """``Task.for_system(self)``: upright (0) goal, every angle hanging at pi."""
+        return Task.for_system(self)
 
 
 @jax.tree_util.register_dataclass

@@ -79,7 +79,8 @@ class Task:
     @classmethod
     def for_system(cls, system, **overrides) -> Task:
         """The task of a system that has ``state_dim`` and ``angle_indices``: goal 0,
-        weight 1 per angle and 0.1 per angle's rate, hanging = every angle at pi."""
+        weight 1 per angle and 0.1 per angle's rate, hanging = every angle at pi; a system
+        whose ``base`` is "cart" has its cart at coordinate 0."""
         n, angles = system.state_dim, tuple(getattr(system, "angle_indices", ()))
         weights = [0.0] * n
         hanging = [0.0] * n
@@ -87,8 +88,9 @@ class Task:
             weights[i], hanging[i] = 1.0, math.pi
             if i + 1 < n and i + 1 not in angles:
                 weights[i + 1] = 0.1
+        cart = 0 if getattr(system, "base", None) == "cart" else None
         return cls(**{"goal": (0.0,) * n, "weights": tuple(weights), "angle_indices": angles,
-                      "hanging": tuple(hanging), **overrides})  # fmt: skip
+                      "hanging": tuple(hanging), "cart_index": cart, **overrides})  # fmt: skip
 
     @property
     def state_dim(self) -> int:

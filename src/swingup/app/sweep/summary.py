@@ -1,10 +1,6 @@
 """Statistics of a sweep's episode rows per cell, and the Markdown table of them.
 
-Success rates come with Wilson 95 % score intervals: for k successes in n episodes,
-p = k/n and z = 1.96,
-
-    centre = (p + z^2/(2n)) / (1 + z^2/n),
-    half = z sqrt(p (1 - p)/n + z^2/(4 n^2)) / (1 + z^2/n).
+Success rates come with Wilson 95 % score intervals (``swingup.evaluation.wilson_interval``).
 
 Beside the success counts of ``swingup.metrics.episode_outcome`` (success, held from the
 first entry, recovered after an impulse) the summary counts the weaker "ended at the
@@ -14,27 +10,14 @@ tolerance), whether or not the error left the goal region after first reaching i
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
 from swingup.app.config import jsonable
 from swingup.app.sweep.spec import SweepSpec
+from swingup.evaluation import wilson_interval
 from swingup.metrics import CAUSES, at_goal
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score interval for a binomial proportion (95 % by default)."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = successes / n
-    denom = 1 + z**2 / n
-    centre = (p + z**2 / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / denom
-    # the interval contains p; clamping keeps rounding (p = 1: centre + half = 1 - 1e-16) from
-    # putting it outside
-    return (min(p, max(0.0, centre - half)), max(p, min(1.0, centre + half)))
 
 
 def truthy(value: str) -> bool:
