@@ -7,7 +7,7 @@ import math
 
 import jax.numpy as jnp
 
-from swingup.app.config import Config, estimated_parameters, validate
+from swingup.app.config import DEFAULT_SYSTEM, Config, estimated_parameters, validate
 from swingup.app.model_tables import build_system, scaled_values
 from swingup.app.schema import values_for
 from swingup.control import DDPController, KalmanObserved, LQRHandover, MPPIController, Observed
@@ -35,6 +35,12 @@ def build_plant(config: Config) -> Plant:
     system = dataclasses.replace(model, **scaled_values(config.model, config.system, p.scale))
     if p.engine != "swingup":
         from swingup.mujoco import mujoco_dynamics
+
+        if p.engine == "mujoco-gym" and config.system != DEFAULT_SYSTEM:
+            raise ConfigError(
+                f"plant.engine = 'mujoco-gym' is Gymnasium's cart double pendulum file, not "
+                f"the {config.system}: use plant.engine = 'mujoco' (an MJCF of the model)"
+            )
 
         dynamics = mujoco_dynamics(p, system, config.dt)
     else:

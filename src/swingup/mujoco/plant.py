@@ -177,5 +177,5 @@ def mujoco_dynamics(plant_config, system, dt: float) -> MuJoCoPlant:
                 "sets masses and damping); use plant.engine = 'mujoco' instead"
             )
         return MuJoCoPlant.gymnasium(dt)
-    damping = (p.friction_cart, *p.friction_joints)
-    return MuJoCoPlant.from_system(system, dt, p.substeps, p.integrator, damping)
+    damping = (p.friction_cart, *p.friction_joints) if system.base == "cart" else p.friction_joints
+    return MuJoCoPlant.from_system(system, dt, p.substeps, p.integrator, tuple(damping))
