@@ -21,7 +21,7 @@ nav:
   - Configuration: configuration.md
   - Robustness and sweeps: robustness.md
   - Reproducing the paper: reproduce.md
-  - Gymnasium environment: gymnasium.md
+  - Gymnasium environments: gymnasium.md
   - MuJoCo: mujoco.md
   - Benchmarks: benchmarks.md
   - The model: model.md
