@@ -13,7 +13,10 @@ def cost(x, u):
     return 10 * (1 - jnp.cos(x[0])) + 0.1 * x[1] ** 2 + 0.01 * u[0] ** 2
 
 
-model = swingup.Discretization(swingup.System(pendulum, state_dim=2, control_dim=1), dt=0.05)
-problem = swingup.Problem(model, cost, horizon=60, u_max=2.0)
-run = swingup.simulate(swingup.DDPController(problem), model, jnp.array([jnp.pi, 0.0]), steps=200)
+system = swingup.System(pendulum, state_dim=2, control_dim=1, angle_indices=(0,))
+model = swingup.Discretization(system, dt=0.05)
+controller = swingup.DDPController(swingup.Problem(model, cost, horizon=60, u_max=2.0))
+run = swingup.simulate(controller, model, jnp.array([jnp.pi, 0.0]), steps=200)
 print(f"cos(theta) at the end: {jnp.cos(run.states[-1, 0]):.4f}")  # 1: upright
+sweep = swingup.evaluate(controller, model, system.task, episodes=10)  # random starts
+print(f"held upright from {sweep.summary['successes']} of 10 random starts")

@@ -44,6 +44,7 @@ import numpy as np
 
 from swingup.app import build_controller, build_plant, get_preset
 from swingup.app.config import apply_overrides
+from swingup.app.system_presets import SYSTEM_PRESETS
 from swingup.errors import ConfigError
 from swingup.sim import simulate, simulate_many, simulate_timed
 from swingup.solvers import ddp, mppi, mppi_noise
@@ -94,12 +95,18 @@ CASES = {
         },
     ),
 }
+#: the warm step of iLQR, DDP and MPPI at each other system's preset (``--systems``)
+SYSTEM_CASES = {
+    f"{controller}-{system}": (system, {"controller": controller})
+    for system in SYSTEM_PRESETS
+    for controller in ("ilqr", "ddp", "mppi")
+}
 QUICK = ("ilqr-paper-H10", "ddp-paper-H10", "mppi-paper-K100-H10", "mppi-K1024-H50-f32")
 BATCHED = ("ilqr-paper-H10", "mppi-paper-K100-H10-f32")
 
 
 def _config(name: str, steps: int):
-    preset, overrides = CASES[name]
+    preset, overrides = {**CASES, **SYSTEM_CASES}[name]
     return apply_overrides(get_preset(preset), {**overrides, "steps": steps})
 
 
@@ -321,8 +328,10 @@ def run_bench(
     steps: int = 200,
     compare: bool = False,
     cases: tuple[str, ...] | None = None,
+    systems: bool = False,
 ) -> dict:
-    """All figures as one dict (``swingup bench --json`` writes it)."""
+    """All figures as one dict (``swingup bench --json`` writes it); ``systems``: only the
+    ``SYSTEM_CASES`` (no batched episodes, no cache figures, no comparison)."""
     names = cases or (QUICK if quick else tuple(CASES))
     calls = 50 if quick else 200
     report = {
@@ -334,8 +343,12 @@ def run_bench(
             "backend": jax.default_backend(),
         },
         "load_start": machine_load(),
-        "results": {name: bench_case(name, steps=steps, calls=calls) for name in names},
     }
+    if systems:
+        report["results"] = {n: bench_case(n, steps=steps, calls=calls) for n in SYSTEM_CASES}
+        report["load_end"] = machine_load()
+        return report
+    report["results"] = {name: bench_case(name, steps=steps, calls=calls) for name in names}
     episodes, batch_steps = (8, 40) if quick else (64, 100)
     report["batched"] = {name: bench_batched(name, episodes, batch_steps) for name in BATCHED}
     if not quick:

@@ -103,6 +103,14 @@ def bench(
         bool,
         flag("--compare", help="Also time crocoddyl and pytorch_mppi (pip install '.\\[bench]')."),
     ] = False,
+    systems: Annotated[
+        bool,
+        flag(
+            "--systems",
+            help="Only the warm step of iLQR, DDP and MPPI at each other system's preset "
+            "(cart-pole, cart triple pendulum, acrobot, pendubot, pendulum).",
+        ),
+    ] = False,
     json_out: Annotated[
         Path | None, typer.Option("--json", help="Also write the figures to this JSON file.")
     ] = None,
@@ -131,7 +139,7 @@ def bench(
                 check_output_file(json_out, "--json file")
             from swingup.app.bench import run_bench
 
-            report = run_bench(quick=quick, steps=steps, compare=compare)
+            report = run_bench(quick=quick, steps=steps, compare=compare, systems=systems)
         rows = []
         for name, r in report["results"].items():
             extra = (
@@ -150,16 +158,17 @@ def bench(
                 )
             )
         print_table("warm MPC step, median over the episode", rows)
-        batched = [
-            (
-                name,
-                f"{b['episodes_per_s']:.1f} episodes/s under vmap, "
-                f"{b['sequential_episodes_per_s']:.1f} one after another "
-                f"({b['episodes']} x {b['steps']} steps)",
-            )
-            for name, b in report["batched"].items()
-        ]
-        print_table("closed-loop episodes, all in one compiled call", batched)
+        if "batched" in report:
+            batched = [
+                (
+                    name,
+                    f"{b['episodes_per_s']:.1f} episodes/s under vmap, "
+                    f"{b['sequential_episodes_per_s']:.1f} one after another "
+                    f"({b['episodes']} x {b['steps']} steps)",
+                )
+                for name, b in report["batched"].items()
+            ]
+            print_table("closed-loop episodes, all in one compiled call", batched)
         if "compare" in report:
             print_comparison(report["compare"])
         if json_out is not None:
