@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from swingup.app.build import build_controller, build_plant, build_problem, ddp_settings
-from swingup.app.config import CONTROLLERS, Config, apply_overrides, validate
+from swingup.app.config import CONTROLLERS, DEFAULT_SYSTEM, Config, apply_overrides, validate
 from swingup.app.reproduce.paper import LABELS, PAPER_STATES, paper_states
 from swingup.errors import ConfigError
 from swingup.metrics import GOAL_THRESHOLD
@@ -88,6 +88,12 @@ def reproduce(
     if any(not isinstance(h, int) or h < 1 for h in horizons):
         raise ConfigError(f"horizons must be positive integers, got {horizons}")
     config = validate(apply_overrides(config, {"steps": steps}))
+    if config.system != DEFAULT_SYSTEM:
+        raise ConfigError(
+            f"reproduce runs the paper's experiment, whose initial states are the cart double "
+            f"pendulum's; preset {config.preset!r} is the {config.system}'s (measure it with "
+            f"swingup sweep --system {config.system})"
+        )
     states0 = paper_states()
     S, T, N = len(states0), timed_runs, steps
     seeds = config.seed + np.arange(runs)
