@@ -13,6 +13,7 @@ theme:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Systems: systems.md
   - Your own system: own-system.md
   - Solvers:
       - DDP and iLQR: ddp.md

@@ -34,7 +34,7 @@ def run_example(tmp_path, monkeypatch):
 
 def test_every_example_is_tested():
     tested = {"quickstart", "ddp_vs_mppi", "bring_your_own_system", "plan_then_track"}
-    tested |= {"batched_runs", "own_system"}
+    tested |= {"batched_runs", "own_system", "systems"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -77,6 +77,17 @@ def test_own_system_pumps_the_torque_limited_pendulum_up_and_holds_it(run_exampl
     assert np.all(np.abs(np.asarray(ns["run"].controls)) <= 2.0 + 1e-9)
     assert np.min(cos[:40]) < -0.9  # it starts hanging and cannot go straight up
     assert np.all(cos[120:] > 0.999)
+
+
+def test_systems_runs_every_named_system_with_its_preset(run_example, tmp_path):
+    from swingup.systems import SYSTEMS
+
+    ns = run_example("systems")
+    assert set(ns["results"]) == set(SYSTEMS)
+    for name, result in ns["results"].items():
+        assert result.trajectory.states.shape[1] == SYSTEMS[name].make().state_dim
+        assert (tmp_path / f"{name}.gif").stat().st_size > 0, name
+        assert (tmp_path / f"{name}_states.png").stat().st_size > 0, name
 
 
 def test_the_readme_shows_the_own_system_example_as_it_is_tested():
