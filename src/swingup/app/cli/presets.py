@@ -35,6 +35,11 @@ PRESET_SUMMARIES = {
     "paper": "the paper authors' pendulum and settings exactly (semi-implicit Euler, H = 10)",
     "bogdanov": "the heavier Bogdanov (2004) pendulum, RK4, otherwise as 'paper'",
     "gymnasium": "Gymnasium's MuJoCo double pendulum as the plant, our model identified to it",
+    "cart-pole": "the cart-pole's (--system cart-pole)",
+    "cart-triple-pendulum": "the cart triple pendulum's on a +-0.8 m rail (--system ...)",
+    "acrobot": "the acrobot's: |u| <= 8 N m at the elbow, 2 s horizon (--system acrobot)",
+    "pendubot": "the pendubot's: |u| <= 10 N m at the shoulder (--system pendubot)",
+    "pendulum": "Gymnasium's pendulum, |u| <= 2 N m, pumping swings (--system pendulum)",
 }
 
 
