@@ -111,13 +111,16 @@ def pendubot() -> Config:
       arm horizontal takes 19.6 N m); at 8 N m 47 of 50 tuning starts swung up.
     - Model RK4 x 4: with x 2 the arm reached the top too fast in one tuning start,
       saturated and fell.
+    - Episodes of 15 s (300 steps): the shoulder pumps the arm up more slowly and less
+      regularly than the elbow does; with 10 s 6 % of random starts were still swinging
+      when the last 2 s began (not held), with 15 s 2 of 200 tuning starts (iLQR).
     - MPPI: sigma 3 N m, 256 samples and energy shaping 1 (with the acrobot's 10 it
       matched the energy in the wrong configuration: link 2 hanging, or spinning over the
       top of an upright link 1).
     """
     settings = {k: v for k, v in acrobot().to_dict().items() if k not in ("preset", "system")}
     config = apply_overrides(blank_config("pendubot", preset="pendubot"), settings)
-    config.u_max = 10.0
+    config.u_max, config.steps = 10.0, 300
     config.model.substeps = 4
     config.mppi.sigma, config.mppi.samples, config.mppi.energy_weight = 3.0, 256, 1.0
     return config
