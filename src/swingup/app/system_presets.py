@@ -1,9 +1,10 @@
 """The recommended preset of each named system but the cart double pendulum (whose is
 ``default``, ``swingup.app.presets``), by the system's name.
 
-Every preset here swings its system up from any random start of a sweep and holds it,
-with iLQR, DDP and MPPI; the choices and their reasons are in each function's docstring
-and the measured success rates in ``benchmarks/ROBUSTNESS.md``.
+Every preset here swings its system up from random starts and holds it with iLQR, DDP and
+MPPI, but the cart triple pendulum's MPPI (which does not); the choices and their reasons
+are in each function's docstring, the measured success rates in
+``benchmarks/ROBUSTNESS.md``.
 """
 
 from __future__ import annotations
@@ -126,36 +127,65 @@ def pendubot() -> Config:
     return config
 
 
-def _cart(system: str, rods: int, u_max: float) -> Config:
-    n = 2 * (rods + 1)
-    config = _config(system, horizon=40, u_max=u_max, steps=200)
-    config.model.integrator, config.model.substeps = "rk4", 2
+def cart_pole() -> Config:
+    """The cart-pole (Gymnasium CartPole's 1 kg cart and 0.1 kg, 1 m pole), |u| <= 10 N.
+
+    - Force limit 10 N: a belt drive's for a 1.1 kg cart, with a wide margin (iLQR and DDP
+      still swing up 96 % of random starts at 2 N, MPPI at 4 N).
+    - Horizon 30 steps (1.5 s) with one RK4 step per 50 ms: the 1 m pole is slow.
+    - Cost: ``default``'s, scaled to one rod: 200 (1 - cos th), cart 10, rates 1,
+      R = 0.05, terminal x10; DDP/iLQR at most 20 iterations from a random +-1 N plan.
+    - MPPI: ``default``'s recipe (0.75 s horizon, 256 samples, 3 iterations, LQR value and
+      hand-over below 500 with the cart error clipped to 0.2 m and 0.3 m/s), sigma 4 N and
+      energy shaping 100 for the lighter pole.
+    These were the first settings tried and they lost no tuning start (200 of 200 on the
+    second seed for each controller), so no element was ablated.
+    """
+    config = _config("cart-pole", horizon=30, u_max=10.0, steps=200)
+    config.model.integrator, config.model.substeps = "rk4", 1
     config.plant.integrator, config.plant.substeps = "rk4", 10
-    config.cost = CostConfig(
-        Q=[50.0, 20.0, *([0.0, 20.0] * rods)], R=0.05, terminal_scale=10.0, target=[0.0] * n,
-        angle_cos=[2000.0] * rods,
-    )  # fmt: skip
-    config.ddp = DDPConfig(max_iterations=20, init_scale=1.0, tensor="batched")
-    config.mppi = MPPIConfig(
-        horizon=15, samples=256, iterations=3, sigma=8.0, sigma_decay=0.5,
-        noise_smoothing=0.8, keep_nominal=True, relative_temperature=True, temperature=0.003,
-        control_cost=0.0, cost_terminal_weight=0.0, value_weight=1.0, handover=True,
-        handover_level=500.0, energy_weight=1000.0, lqr_Q=[0.0] * n,
-        error_limit=[math.inf] * n, region_limit=[0.2, 0.3, *[math.inf] * (n - 2)],
-        model_substeps=1,
+    config.cost = CostConfig(Q=[10.0, 1.0, 0.0, 1.0], R=0.05, terminal_scale=10.0,
+                             target=[0.0] * 4, angle_cos=[200.0])  # fmt: skip
+    config.ddp = DDPConfig(max_iterations=20, init_scale=1.0)
+    config.mppi = _mppi(
+        4, horizon=15, samples=256, iterations=3, sigma=4.0, handover_level=500.0,
+        energy_weight=100.0, region_limit=[0.2, 0.3, math.inf, math.inf],
     )  # fmt: skip
     return config
 
 
-def cart_pole() -> Config:
-    """The cart-pole."""
-    return _cart("cart-pole", 1, 15.0)
-
-
 def cart_triple_pendulum() -> Config:
-    """The cart triple pendulum on a +-0.8 m rail."""
-    config = _cart("cart-triple-pendulum", 3, 30.0)
-    config.cost.cart_wall, config.cost.cart_limit = 1e4, 0.6
+    """The cart triple pendulum (1 kg cart, three 0.1 kg, 0.5 m rods) on a +-0.8 m rail,
+    |u| <= 20 N.
+
+    - Model RK4 x 4 per 50 ms: the model's accuracy decides success (tuning seed: 1
+      substep 3/8, 2 substeps 44/50, 3 50/50; the 9 failures of 200 second-seed starts
+      at 3 substeps all succeed at 4), as the outer rod reaches fast rates in a swing.
+    - Episodes of 15 s (300 steps): swing-ups reach the top as late as step 164.
+    - Rail: a cart wall 1e5 max(0, |p| - 0.5)^2; the plan leans on the wall while pumping
+      and the cart still reaches ~0.73 m, so the wall starts well inside the 0.8 m rail
+      (at 0.6 m the cart reached 0.78 m).
+    - Force limit 20 N, the top of a lab belt drive's range; 15 N also swung up every
+      tuning start, 10 N 45 of 50.
+    - Cost, horizon (2 s) and DDP: ``default``'s, with a third rod.
+    - MPPI: ``default``'s recipe does not swing three rods up (0 of 8 tuning starts, and 0
+      of 8 with 1024 samples over 1 s, sigma 10 N, energy shaping 300): the energy term
+      does not single out the upright motion of three rods and a short sampled plan does
+      not find it.  The block is kept so that ``-c mppi`` runs; iLQR and DDP are the
+      controllers for this system.
+    """
+    config = _config("cart-triple-pendulum", horizon=40, u_max=20.0, steps=300)
+    config.model.integrator, config.model.substeps = "rk4", 4
+    config.plant.integrator, config.plant.substeps = "rk4", 10
+    config.cost = CostConfig(
+        Q=[50.0, 20.0, *([0.0, 20.0] * 3)], R=0.05, terminal_scale=10.0, target=[0.0] * 8,
+        angle_cos=[2000.0] * 3, cart_wall=1e5, cart_limit=0.5,
+    )  # fmt: skip
+    config.ddp = DDPConfig(max_iterations=20, init_scale=1.0, tensor="batched")
+    config.mppi = _mppi(
+        8, horizon=15, samples=256, iterations=3, sigma=8.0, handover_level=500.0,
+        energy_weight=1000.0, region_limit=[0.2, 0.3, *[math.inf] * 6],
+    )  # fmt: skip
     return config
 
 
