@@ -310,9 +310,9 @@ def sizes(config: Config) -> dict[str, int]:
     n = model.state_dim
     per_state = ("x0", "observer_noise", "observer_process_noise", "cost.Q", "cost.target")
     per_state += ("plant.measurement_noise", "mppi.lqr_Q", "mppi.error_limit")
+    per_state += ("mppi.region_limit",)
     return {
         **dict.fromkeys(per_state, n),
-        "mppi.region_limit": n,
         "cost.angle_cos": len(model.angle_indices),
         "plant.scale": len(scaled_names(config.model)),
         "plant.friction_joints": len(model.links()),
